@@ -103,18 +103,30 @@ CornerDetector::Result CornerDetector::Detect(const cv::Mat& image,
     return result;
   }
   result.fast_count = static_cast<std::uint32_t>(keypoints_.size());
-  std::sort(keypoints_.begin(), keypoints_.end(), Stronger);
 
   // Existing corners block their neighbourhood; grid cells are cleared as used.
   grid_points_.clear();
   for (const cv::Point2f& p : *corners) Occupy(p);
-  for (const cv::KeyPoint& k : keypoints_) {
-    if (corners->size() >= target) break;
-    const cv::Point2f p(k.pt.x + static_cast<float>(margin), k.pt.y + static_cast<float>(margin));
-    if (Blocked(p)) continue;
-    corners->push_back(p);
-    Occupy(p);
-    ++result.added;
+  // Candidates are taken strongest first. A textured frame gives FAST hundreds of them and
+  // only the first few dozen are ever looked at, so they are ordered a chunk at a time (the
+  // strongest chunk partitioned off, then sorted), which visits them in the order of a full
+  // sort at a fraction of its cost.
+  auto next = keypoints_.begin();
+  std::size_t chunk = 4 * target;
+  while (next != keypoints_.end() && corners->size() < target) {
+    const auto left = static_cast<std::size_t>(keypoints_.end() - next);
+    const auto chunk_end = next + static_cast<std::ptrdiff_t>(std::min(chunk, left));
+    std::nth_element(next, chunk_end, keypoints_.end(), Stronger);
+    std::sort(next, chunk_end, Stronger);
+    for (; next != chunk_end && corners->size() < target; ++next) {
+      const cv::Point2f p(next->pt.x + static_cast<float>(margin),
+                          next->pt.y + static_cast<float>(margin));
+      if (Blocked(p)) continue;
+      corners->push_back(p);
+      Occupy(p);
+      ++result.added;
+    }
+    chunk *= 2;
   }
   for (const cv::Point2f& p : grid_points_) {
     const int cx = std::clamp(Cell(p.x), 0, grid_cols_ - 1);

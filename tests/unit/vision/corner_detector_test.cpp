@@ -2,6 +2,7 @@
 #include "flowindi/vision/corner_detector.h"
 
 #include <gtest/gtest.h>
+#include <opencv2/features2d.hpp>
 #include <opencv2/imgproc.hpp>
 
 #include "test_images.h"
@@ -69,6 +70,56 @@ TEST(CornerDetector, IsDeterministic) {
   a.Detect(image, &ca);
   b.Detect(image, &cb);
   EXPECT_EQ(ca, cb);
+}
+
+// The detector orders its candidates a chunk at a time; the corners it picks must be those of a
+// greedy pass over all FAST candidates sorted strongest first (ties by row, then column).
+std::vector<cv::Point2f> GreedyOverFullSort(const cv::Mat& image,
+                                            const VisionParams::Detection& params) {
+  const int margin = static_cast<int>(params.border_px) - 3;
+  std::vector<cv::KeyPoint> candidates;
+  cv::FAST(image(cv::Rect(margin, margin, image.cols - 2 * margin, image.rows - 2 * margin)),
+           candidates, static_cast<int>(params.fast_threshold), true);
+  std::sort(candidates.begin(), candidates.end(), [](const cv::KeyPoint& a, const cv::KeyPoint& b) {
+    if (a.response != b.response) return a.response > b.response;
+    if (a.pt.y != b.pt.y) return a.pt.y < b.pt.y;
+    return a.pt.x < b.pt.x;
+  });
+  std::vector<cv::Point2f> picked;
+  for (const cv::KeyPoint& k : candidates) {
+    if (picked.size() >= params.target_corners) break;
+    const cv::Point2f p(k.pt.x + static_cast<float>(margin), k.pt.y + static_cast<float>(margin));
+    bool clear = true;
+    for (const cv::Point2f& q : picked) {
+      const double dx = static_cast<double>(p.x - q.x), dy = static_cast<double>(p.y - q.y);
+      if (dx * dx + dy * dy < params.min_distance_px * params.min_distance_px) clear = false;
+    }
+    if (clear) picked.push_back(p);
+  }
+  return picked;
+}
+
+TEST(CornerDetector, PicksTheStrongestCandidatesInOrder) {
+  for (const std::uint32_t target : {25u, 100u}) {
+    // GIVEN a busy frame (smoothed noise): thousands of FAST candidates, most within 10 px of
+    // a stronger one, so that 100 corners need more than the first chunk of candidates
+    cv::Mat image(240, 240, CV_8UC1);
+    cv::RNG rng(4);
+    rng.fill(image, cv::RNG::UNIFORM, 0, 256);
+    cv::GaussianBlur(image, image, cv::Size(3, 3), 0.8);
+    VisionParams::Detection params;
+    params.target_corners = target;
+    CornerDetector detector(params);
+    detector.Reserve(240, 240);
+    std::vector<cv::Point2f> corners = Reserved();
+    // WHEN corners are detected
+    const CornerDetector::Result r = detector.Detect(image, &corners);
+    // THEN they are those of the greedy pass over the fully sorted candidates, in its order
+    ASSERT_GT(r.fast_count, 4 * target) << target;
+    const std::vector<cv::Point2f> expected = GreedyOverFullSort(image, params);
+    ASSERT_EQ(expected.size(), target);
+    EXPECT_EQ(corners, expected) << target;
+  }
 }
 
 TEST(CornerDetector, ThresholdFallsOnLowContrastAndRisesOnBusyImages) {
