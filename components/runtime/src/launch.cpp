@@ -265,6 +265,15 @@ LaunchPlan BuildLaunchPlan(const LaunchFile& file, const ConfigLocations& locati
     const auto netns = options.netns.find(out.role);
     if (netns != options.netns.end()) out.spec.wrapper = {"ip", "netns", "exec", netns->second};
 
+    for (int c = 0; c < process.cpus_size(); ++c) {
+      if (process.cpus(c) >= ConfiguredCpus()) {
+        throw fail(field + ".cpus", "CPU " + std::to_string(process.cpus(c)) +
+                                        " does not exist: this host has CPUs 0.." +
+                                        std::to_string(ConfiguredCpus() - 1));
+      }
+      out.spec.cpus.push_back(process.cpus(c));
+    }
+
     out.on_exit = process.on_exit();
     out.max_restarts = process.max_restarts();
     if (out.max_restarts > 100) throw fail(field + ".max_restarts", "must be in [0, 100]");
@@ -345,7 +354,13 @@ std::unique_ptr<Subprocess> Launcher::Start(const PlannedProcess& process) {
   for (const std::string& w : process.spec.wrapper) command += QuoteForDisplay(w) + " ";
   command += QuoteForDisplay(process.spec.executable);
   for (const std::string& a : process.spec.args) command += " " + QuoteForDisplay(a);
-  log_.Info("start", {{"process", process.name}, {"role", process.role}, {"command", command}});
+  std::string cpus;
+  for (const unsigned cpu : process.spec.cpus)
+    cpus += (cpus.empty() ? "" : ",") + std::to_string(cpu);
+  log_.Info("start", {{"process", process.name},
+                      {"role", process.role},
+                      {"cpus", cpus.empty() ? std::string("any") : cpus},
+                      {"command", command}});
   const std::string name = process.name;
   return std::make_unique<Subprocess>(
       process.spec,

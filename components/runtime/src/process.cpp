@@ -1,6 +1,7 @@
 #include "flowindi/runtime/process.h"
 
 #include <fcntl.h>
+#include <sched.h>
 #include <signal.h>
 #include <unistd.h>
 
@@ -40,6 +41,11 @@ std::vector<char*> ToArgv(std::vector<std::string>& strings) {
 
 }  // namespace
 
+unsigned ConfiguredCpus() {
+  const long n = sysconf(_SC_NPROCESSORS_CONF);
+  return n > 0 ? static_cast<unsigned>(n) : 1u;
+}
+
 int ExitStatusOf(int wait_status) {
   if (WIFEXITED(wait_status)) return WEXITSTATUS(wait_status);
   if (WIFSIGNALED(wait_status)) return 128 + WTERMSIG(wait_status);
@@ -77,6 +83,18 @@ Subprocess::Subprocess(const ProcessSpec& spec, LineHandler on_line)
     if (on_line_) {
       dup2(out_pipe[1], STDOUT_FILENO);
       dup2(err_pipe[1], STDERR_FILENO);
+    }
+    if (!spec.cpus.empty()) {
+      cpu_set_t set;
+      CPU_ZERO(&set);
+      for (const unsigned cpu : spec.cpus) {
+        if (cpu < CPU_SETSIZE) CPU_SET(cpu, &set);
+      }
+      if (sched_setaffinity(0, sizeof set, &set) != 0) {
+        const int error = errno;
+        (void)!write(exec_pipe[1], &error, sizeof error);
+        _exit(127);
+      }
     }
     if (!spec.working_dir.empty() && chdir(spec.working_dir.c_str()) != 0) {
       const int error = errno;

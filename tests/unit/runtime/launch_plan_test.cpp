@@ -38,7 +38,7 @@ TEST(LaunchPlan, PassesNodeOptionsConfigAndVariablesToEachProcess) {
 vehicle: "bebop" domain_id: 4 profile: "udp"
 variable { name: "gamma" value: "0.8" }
 process { name: "ctl" executable: "/bin/echo" config: "ctl.pbtxt" args: "--gamma=${gamma}"
-          host_role: "vehicle" }
+          host_role: "vehicle" cpus: 0 }
 process { name: "tool" executable: "/bin/echo" plain: true args: "${output_dir}/x"
           host_role: "ground_station" }
 )");
@@ -54,9 +54,11 @@ process { name: "tool" executable: "/bin/echo" plain: true args: "${output_dir}/
             (std::vector<std::string>{"--config", dir.path() + "/ctl.pbtxt", "--vehicle", "bebop",
                                       "--domain", "4", "--profile", "udp", "--gamma=0.95"}));
   EXPECT_TRUE(ctl.spec.wrapper.empty());
+  EXPECT_EQ(ctl.spec.cpus, (std::vector<unsigned>{0}));
   const PlannedProcess& tool = plan.processes[1];
   EXPECT_EQ(tool.spec.args, (std::vector<std::string>{dir.path() + "/out/x"}));
   EXPECT_EQ(tool.spec.wrapper, (std::vector<std::string>{"ip", "netns", "exec", "gs"}));
+  EXPECT_TRUE(tool.spec.cpus.empty());  // any CPU
 
   // Selecting a role starts only its processes.
   options.roles = {"ground_station"};
@@ -87,6 +89,9 @@ TEST(LaunchPlan, RefusesWhatCannotRunWithThePositionInTheFile) {
             std::string::npos);
   EXPECT_NE(error_of("process { name: \"a\" executable: \"/bin/true\" host_role: \"moon\" }")
                 .find("host_role: must be simulation, vehicle or ground_station"),
+            std::string::npos);
+  EXPECT_NE(error_of("process { name: \"a\" executable: \"/bin/true\" cpus: 4096 }")
+                .find("launch.process[0].cpus: CPU 4096 does not exist: this host has CPUs 0.."),
             std::string::npos);
   EXPECT_NE(error_of("").find("no process to start"), std::string::npos);
 }

@@ -1,5 +1,6 @@
 #include "flowindi/runtime/process.h"
 
+#include <sched.h>
 #include <signal.h>
 
 #include <atomic>
@@ -77,6 +78,22 @@ TEST(Subprocess, PassesEnvironmentAndWorkingDirectory) {
     EXPECT_EQ(process.Wait(), 0);
   }
   EXPECT_EQ(line, "42 " + dir.path());
+}
+
+TEST(Subprocess, RunsOnTheCpusItIsGiven) {
+  // GIVEN the last CPU of this host
+  const unsigned last = ConfiguredCpus() - 1;
+  std::string allowed;
+  {
+    Subprocess process(
+        {"/bin/sh", {"-c", "grep Cpus_allowed_list /proc/self/status"}, {}, "", {}, {last}},
+        [&](const std::string& l, bool) { allowed = l; });
+    EXPECT_EQ(process.Wait(), 0);
+  }
+  // THEN the child (and what it runs) may use that one only
+  EXPECT_EQ(allowed, "Cpus_allowed_list:\t" + std::to_string(last));
+  // AND a CPU that does not exist is an error at start, not a child on any CPU
+  EXPECT_THROW(Subprocess({"/bin/true", {}, {}, "", {}, {CPU_SETSIZE + 1u}}), std::runtime_error);
 }
 
 }  // namespace

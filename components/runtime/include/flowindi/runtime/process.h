@@ -22,7 +22,14 @@ struct ProcessSpec {
   std::map<std::string, std::string> env;  // added to (or replacing in) the parent's environment
   std::string working_dir;                 // empty: inherit
   std::vector<std::string> wrapper;        // prefix, e.g. {"ip", "netns", "exec", "vehicle"}
+  // CPUs the process (and every thread it makes) may run on; empty: those of the parent. A
+  // real-time pipeline kept on one core hands each sample to the next stage without waking
+  // another core.
+  std::vector<unsigned> cpus = {};
 };
+
+// CPUs this machine has configured (online or not); a CPU index must be below it.
+unsigned ConfiguredCpus();
 
 class Subprocess {
  public:
