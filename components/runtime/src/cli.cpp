@@ -56,7 +56,8 @@ NodeApp::NodeApp(std::string name, std::string description)
       ->group("Node options");
   app.add_option("--domain", domain_, "DDS domain id [0, 232]")->group("Node options");
   app.add_option("--profile", profile_,
-                 "Fast DDS profile: shm_udp, udp, discovery_client, or an XML file")
+                 "Fast DDS profile: shm (one host, real-time pipeline), shm_udp, udp, "
+                 "discovery_client, or an XML file")
       ->group("Node options");
   app.add_option("--discovery-server", discovery_server_,
                  "Discovery server address:port (with --profile discovery_client)")

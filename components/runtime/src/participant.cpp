@@ -56,7 +56,7 @@ ProfileRef ResolveProfile(const std::string& profile) {
   if (!std::filesystem::is_regular_file(ref.file)) {
     throw ConfigError(ref.file, 0, 0,
                       "node.profile '" + profile + "': no profile file " + ref.file +
-                          " (known profiles: shm_udp, udp, discovery_client)");
+                          " (known profiles: shm, shm_udp, udp, discovery_client)");
   }
   return ref;
 }

@@ -87,6 +87,6 @@ TEST_P(VisionEstimatorProcesses, AnswerEveryFrameOnceWithItsStamp) {
   std::printf("[ shm ] %zu unused Fast DDS files of this run removed\n", removed.size());
 }
 
-INSTANTIATE_TEST_SUITE_P(Profiles, VisionEstimatorProcesses, ::testing::Values("shm_udp", "udp"));
+INSTANTIATE_TEST_SUITE_P(Profiles, VisionEstimatorProcesses, ::testing::Values("shm_udp", "shm", "udp"));
 
 }  // namespace
