@@ -7,6 +7,8 @@
 // there); the pipeline copies the pixels into its pyramid. The IMU arrives on another DDS
 // thread: samples go into a locked history, and a frame waits up to derotation.imu_wait_s for
 // the IMU sample that covers its stamp before it is derotated with what there is.
+#include <sched.h>
+
 #include <chrono>
 #include <condition_variable>
 #include <cstdint>
@@ -158,14 +160,20 @@ int Run(const rt::NodeConfig<flowindi::config::VisionConfig>& cfg,
         }
         const vision::CameraIntrinsics intrinsics{image.fx_px(), image.fy_px(), image.cx_px(),
                                                   image.cy_px()};
+        // The flow goes out first; the corners for the next frame (FAST on the frames that
+        // need a top-up) are prepared after, off the frame-to-command path.
         const vision::FlowFrameResult& r =
-            pipeline.Process(ViewOf(image), stamp, intrinsics, motion);
+            pipeline.Measure(ViewOf(image), stamp, intrinsics, motion);
         have_previous = true;
         previous_stamp_ns = stamp;
         const double processing_s =
             std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
         Fill(r, image, sequence++, processing_s, &out);
         if (!publisher->Publish(out)) node.CountFault();
+        // On a core shared with the estimator and the controller, let them take the flow on
+        // before the detection for the next frame.
+        sched_yield();
+        pipeline.PrepareNextFrame();
 
         std::lock_guard<std::mutex> lock(stats_mutex);
         ++stats.frames;

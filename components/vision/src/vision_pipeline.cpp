@@ -65,6 +65,7 @@ void VisionPipeline::Reserve(int width, int height) {
 void VisionPipeline::Restart() noexcept {
   tracker_.Restart();
   sequence_ = false;
+  carry_over_pending_ = false;
   corners_.clear();
   last_valid_ = false;
 }
@@ -151,6 +152,15 @@ void VisionPipeline::ComputeFlow(const CameraIntrinsics& k, const FrameMotion& m
 const FlowFrameResult& VisionPipeline::Process(const GrayImageView& image, std::int64_t stamp_ns,
                                                const CameraIntrinsics& intrinsics,
                                                const FrameMotion& motion) noexcept {
+  Measure(image, stamp_ns, intrinsics, motion);
+  PrepareNextFrame();
+  return result_;
+}
+
+const FlowFrameResult& VisionPipeline::Measure(const GrayImageView& image, std::int64_t stamp_ns,
+                                               const CameraIntrinsics& intrinsics,
+                                               const FrameMotion& motion) noexcept {
+  PrepareNextFrame();  // if the caller did not, after the previous frame
   result_ = FlowFrameResult();
   result_.stamp_ns = stamp_ns;
   ++frame_index_;
@@ -239,10 +249,20 @@ const FlowFrameResult& VisionPipeline::Process(const GrayImageView& image, std::
     ComputeFlow(intrinsics, motion);
   }
 
-  // 6. The inliers carry over, away from the border; top up if they thinned out.
+  result_.fast_threshold = detector_.threshold();
+  carry_over_pending_ = true;
+  return result_;
+}
+
+void VisionPipeline::PrepareNextFrame() noexcept {
+  if (!carry_over_pending_) return;
+  carry_over_pending_ = false;
+  // 6. The inliers carry over, away from the border; top up if they thinned out. The frame is
+  // the tracker's own copy (the pyramid's level 0), not the caller's memory.
+  const cv::Mat& frame = tracker_.current_image();
   const float border = static_cast<float>(params_.detection.border_px);
-  const float right = static_cast<float>(image.width) - border;
-  const float bottom = static_cast<float>(image.height) - border;
+  const float right = static_cast<float>(frame.cols) - border;
+  const float bottom = static_cast<float>(frame.rows) - border;
   std::size_t kept = 0;
   for (std::size_t i = 0; i < corners_.size(); ++i) {
     const cv::Point2f& p = tracked_[i];
@@ -252,7 +272,6 @@ const FlowFrameResult& VisionPipeline::Process(const GrayImageView& image, std::
   corners_.resize(kept);
   TopUpCorners(frame);
   result_.fast_threshold = detector_.threshold();
-  return result_;
 }
 
 }  // namespace flowindi::vision

@@ -74,6 +74,36 @@ TEST(VisionPipeline, ConvertsAnImageShiftToRadiansPerSecondWithTheStampInterval)
   }
 }
 
+TEST(VisionPipeline, MeasureThenPrepareGivesWhatProcessGives) {
+  // GIVEN three pipelines on the same frames: one calls Process(); one Measure(), then
+  // PrepareNextFrame() with the frame already overwritten (a released DDS loan); one only
+  // Measure(). The scene drifts out of view, so corners leave and FAST tops them up.
+  const testing::RectangleScene scene(kSide, kSide, 150, 22);
+  VisionPipeline whole{VisionParams()}, halves{VisionParams()}, measure_only{VisionParams()};
+  int detections = 0;
+  for (int frame = 0; frame < 60; ++frame) {
+    const std::int64_t stamp = 5'000'000'000 + frame * kFrameNs;
+    const cv::Mat image = scene.Render(2.5 * frame, 1.5 * frame);
+    const FlowFrameResult a = whole.Process(View(image), stamp, Intrinsics(), Still());
+    cv::Mat borrowed = image.clone();
+    const FlowFrameResult b = halves.Measure(View(borrowed), stamp, Intrinsics(), Still());
+    borrowed.setTo(0);
+    halves.PrepareNextFrame();
+    const FlowFrameResult c = measure_only.Measure(View(image), stamp, Intrinsics(), Still());
+    // THEN the flow of every frame is the same, and so are the corners the next frame tracks
+    ASSERT_EQ(a.status, b.status) << frame;
+    ASSERT_EQ(a.status, c.status) << frame;
+    EXPECT_EQ(a.flow_radps, b.flow_radps) << frame;
+    EXPECT_EQ(a.flow_radps, c.flow_radps) << frame;
+    EXPECT_EQ(a.inliers, b.inliers) << frame;
+    EXPECT_EQ(whole.corners(), halves.corners()) << frame;
+    // AND the detection shows in the result once the next frame is prepared
+    EXPECT_EQ(a.detected, halves.result().detected) << frame;
+    detections += a.detected ? 1 : 0;
+  }
+  EXPECT_GE(detections, 3);
+}
+
 TEST(VisionPipeline, TakesFramesOfAnySizeAndRestartsWhenTheSizeChanges) {
   // GIVEN sequences of 320x240 (the Bebop's sensor uncropped), 160x120 and 640x480 frames
   Sequence sequence;

@@ -74,9 +74,21 @@ class VisionPipeline {
   // changes; call it up front to keep even the first frame free of allocation.
   void Reserve(int width, int height);
 
+  // One frame: Measure() then PrepareNextFrame().
   const FlowFrameResult& Process(const GrayImageView& image, std::int64_t stamp_ns,
                                  const CameraIntrinsics& intrinsics,
                                  const FrameMotion& motion) noexcept;
+
+  // The same in two halves, for a caller with a deadline: Measure() gives the frame's flow;
+  // PrepareNextFrame(), once the flow is sent, carries the inliers over and tops the corners
+  // up with FAST for the next frame (the costly part on the frames that need it). The image
+  // may be released after Measure(). Measure() prepares the previous frame first if the
+  // caller did not; until then, result() lacks only that detection (detected, fast_count,
+  // fast_threshold).
+  const FlowFrameResult& Measure(const GrayImageView& image, std::int64_t stamp_ns,
+                                 const CameraIntrinsics& intrinsics,
+                                 const FrameMotion& motion) noexcept;
+  void PrepareNextFrame() noexcept;
 
   // Forgets the previous frame and the corners: the next frame starts a new sequence.
   void Restart() noexcept;
@@ -102,7 +114,8 @@ class VisionPipeline {
   FlowFrameResult result_;
 
   int width_ = 0, height_ = 0;
-  bool sequence_ = false;  // the tracker holds a previous frame of this sequence
+  bool sequence_ = false;            // the tracker holds a previous frame of this sequence
+  bool carry_over_pending_ = false;  // Measure() left step 6 to PrepareNextFrame()
   std::int64_t previous_stamp_ns_ = 0;
   std::uint64_t frame_index_ = 0;
   std::uint64_t internal_errors_ = 0;
