@@ -2,14 +2,23 @@
 // vision, estimator and controller running as separate processes (DESIGN.md §7, real-time
 // mode: components react to data, the bench only stamps and listens).
 //
-// The bench process plays the vehicle: it publishes imu at 500 Hz and camera/bottom/image at
+// The bench process plays the vehicle: it publishes imu at 450 Hz and camera/bottom/image at
 // 90 fps, both stamped with CLOCK_MONOTONIC at publication (the frame is rendered beforehand,
-// so the stamp is its capture), and listens to flow/raw, flow/state and control/command. The
-// frames show a textured ground from a vehicle hovering at 1.5 m with a slow periodic sway, so
-// the vision tracks real features for the whole run.
+// so the stamp is its capture), and listens to control/command. The frames show a textured
+// ground from a vehicle hovering at 1.5 m with a slow periodic sway, so the vision tracks real
+// features for the whole run.
 //
-// Counters: p50_us, p99_us, max_us of frame -> command; the same for frame -> flow/raw and
-// frame -> flow/state; frames, commands and missing commands.
+// BM_PipelineLatency/<profile>/<cores>: counters p50_us, p99_us, max_us of frame -> command
+// over 10 000 frames; frames, commands and missing commands. `one_core` keeps the vehicle and
+// the three nodes on the host's last CPU (a launch file's `cpus`), `any_core` lets the
+// scheduler place them. The `breakdown` case also listens to flow/raw and flow/state and
+// splits the time by stage from the DDS source timestamps; those two extra readers cost the
+// vision and the estimator a second delivery each, so its total is not the headline figure.
+//
+// BM_HopLatency/<profile>: one DDS hop between two processes, nothing else running (the floor
+// under each of the pipeline's hops).
+#include <sched.h>
+
 #include <algorithm>
 #include <atomic>
 #include <chrono>
@@ -67,23 +76,54 @@ vt::VehicleMotion Sway() {
   return m;
 }
 
+using TimeOf = std::unordered_map<std::int64_t, std::int64_t>;  // frame stamp -> time
+
+// Per frame stamp: when each stage's output arrived here, and when its writer wrote it (the DDS
+// source timestamp, realtime clock, moved onto the monotonic clock).
 struct Arrivals {
   std::mutex mutex;
-  std::unordered_map<std::int64_t, std::int64_t> raw, state, command;  // stamp -> arrival
+  TimeOf raw, state, command;        // arrival here
+  TimeOf raw_w, state_w, command_w;  // written by the stage
+  TimeOf vision_compute;             // frame stamp + the vision's own processing time
 };
+
+// CLOCK_REALTIME - CLOCK_MONOTONIC, the smallest of a few reads (the tightest bracket).
+std::int64_t RealtimeOffsetNs() {
+  std::int64_t best = 0, best_width = INT64_MAX;
+  for (int i = 0; i < 16; ++i) {
+    timespec a{}, r{}, b{};
+    clock_gettime(CLOCK_MONOTONIC, &a);
+    clock_gettime(CLOCK_REALTIME, &r);
+    clock_gettime(CLOCK_MONOTONIC, &b);
+    const auto ns = [](const timespec& t) { return t.tv_sec * 1'000'000'000LL + t.tv_nsec; };
+    if (ns(b) - ns(a) < best_width) {
+      best_width = ns(b) - ns(a);
+      best = ns(r) - (ns(a) + ns(b)) / 2;
+    }
+  }
+  return best;
+}
 
 struct Percentiles {
   double p50_us = 0, p99_us = 0, max_us = 0;
   std::size_t count = 0;
 };
 
-Percentiles Summarize(const std::vector<std::int64_t>& stamps,
-                      const std::unordered_map<std::int64_t, std::int64_t>& arrivals) {
+// Percentiles over the frames of `to - from`; `from` null means the frame's own stamp.
+Percentiles Summarize(const std::vector<std::int64_t>& stamps, const TimeOf& to,
+                      const TimeOf* from = nullptr) {
   std::vector<double> us;
   us.reserve(stamps.size());
   for (const std::int64_t stamp : stamps) {
-    const auto it = arrivals.find(stamp);
-    if (it != arrivals.end()) us.push_back(static_cast<double>(it->second - stamp) * 1e-3);
+    const auto end = to.find(stamp);
+    if (end == to.end()) continue;
+    std::int64_t start = stamp;
+    if (from != nullptr) {
+      const auto it = from->find(stamp);
+      if (it == from->end()) continue;
+      start = it->second;
+    }
+    us.push_back(static_cast<double>(end->second - start) * 1e-3);
   }
   Percentiles p;
   p.count = us.size();
@@ -99,7 +139,29 @@ Percentiles Summarize(const std::vector<std::int64_t>& stamps,
   return p;
 }
 
-void BM_PipelineLatency(benchmark::State& state, const std::string& profile) {
+struct PipelineCase {
+  std::string profile;
+  bool one_core;   // vehicle and nodes on the last CPU only
+  bool breakdown;  // also listen to flow/raw and flow/state, and time each stage
+};
+
+// Runs the calling thread, and the threads it makes from now on, on `cpus`.
+void RunOn(const std::vector<unsigned>& cpus) {
+  cpu_set_t set;
+  CPU_ZERO(&set);
+  for (const unsigned cpu : cpus) CPU_SET(cpu, &set);
+  if (sched_setaffinity(0, sizeof set, &set) != 0) {
+    throw std::runtime_error(std::string("sched_setaffinity: ") + std::strerror(errno));
+  }
+}
+
+void BM_PipelineLatency(benchmark::State& state, const PipelineCase& run) {
+  const std::string& profile = run.profile;
+  std::vector<unsigned> all_cpus;
+  for (unsigned cpu = 0; cpu < rt::ConfiguredCpus(); ++cpu) all_cpus.push_back(cpu);
+  const std::vector<unsigned> cpus =
+      run.one_core ? std::vector<unsigned>{rt::ConfiguredCpus() - 1} : all_cpus;
+  RunOn(cpus);
   const std::string vehicle = flowindi::testing::UniqueVehicle("latency_" + profile);
   const std::string domain = std::to_string(flowindi::testing::UniqueDomain());
   const auto node_args = [&](const std::string& config) {
@@ -136,24 +198,14 @@ void BM_PipelineLatency(benchmark::State& state, const std::string& profile) {
 
   std::vector<std::unique_ptr<rt::Subprocess>> processes;
   const auto quiet = [](const std::string& line, bool) { std::cerr << line << '\n'; };
-  processes.push_back(std::make_unique<rt::Subprocess>(
-      rt::ProcessSpec{
-          flowindi::testing::Binary("flowindi_vision"), node_args("vision.pbtxt"), {}, "", {}},
-      quiet));
-  processes.push_back(std::make_unique<rt::Subprocess>(
-      rt::ProcessSpec{flowindi::testing::Binary("flowindi_estimator"),
-                      node_args("estimator.pbtxt"),
-                      {},
-                      "",
-                      {}},
-      quiet));
-  processes.push_back(std::make_unique<rt::Subprocess>(
-      rt::ProcessSpec{flowindi::testing::Binary("flowindi_controller"),
-                      node_args("controller.pbtxt"),
-                      {},
-                      "",
-                      {}},
-      quiet));
+  for (const auto& [binary, config] :
+       {std::pair<std::string, std::string>{"flowindi_vision", "vision.pbtxt"},
+        {"flowindi_estimator", "estimator.pbtxt"},
+        {"flowindi_controller", "controller.pbtxt"}}) {
+    processes.push_back(std::make_unique<rt::Subprocess>(
+        rt::ProcessSpec{flowindi::testing::Binary(binary), node_args(config), {}, "", {}, cpus},
+        quiet));
+  }
 
   flowindi::config::NodeOptions options;
   options.set_vehicle(vehicle);
@@ -166,23 +218,34 @@ void BM_PipelineLatency(benchmark::State& state, const std::string& profile) {
   imu_qos.history_depth = 16;
   auto image_pub = node.Advertise<msg::ImagePubSubType>(rt::topic::kCameraBottomImage);
   auto imu_pub = node.Advertise<msg::ImuPubSubType>(rt::topic::kImu, imu_qos);
-  const auto record = [&](std::unordered_map<std::int64_t, std::int64_t>& into,
-                          std::int64_t stamp) {
+  const std::int64_t realtime_offset_ns = RealtimeOffsetNs();
+  const auto record = [&](TimeOf& arrived, TimeOf& written, std::int64_t stamp,
+                          const rt::SampleMeta& meta) {
     const std::int64_t now = MonotonicNs();
     std::lock_guard<std::mutex> lock(arrivals.mutex);
-    into.emplace(stamp, now);
+    arrived.emplace(stamp, now);
+    written.emplace(stamp, meta.source_timestamp_ns - realtime_offset_ns);
   };
-  auto raw_sub = node.Subscribe<msg::FlowRawPubSubType>(
-      rt::topic::kFlowRaw, [&](const msg::FlowRaw& r, const rt::SampleMeta&) {
-        record(arrivals.raw, r.source_stamp_ns());
-      });
-  auto state_sub = node.Subscribe<msg::FlowStatePubSubType>(
-      rt::topic::kFlowState, [&](const msg::FlowState& s, const rt::SampleMeta&) {
-        record(arrivals.state, s.source_stamp_ns());
-      });
+  const bool breakdown = run.breakdown;
+  std::unique_ptr<rt::Subscription<msg::FlowRawPubSubType>> raw_sub;
+  std::unique_ptr<rt::Subscription<msg::FlowStatePubSubType>> state_sub;
+  if (breakdown)
+    raw_sub = node.Subscribe<msg::FlowRawPubSubType>(
+        rt::topic::kFlowRaw, [&](const msg::FlowRaw& r, const rt::SampleMeta& meta) {
+          record(arrivals.raw, arrivals.raw_w, r.source_stamp_ns(), meta);
+          std::lock_guard<std::mutex> lock(arrivals.mutex);
+          arrivals.vision_compute.emplace(
+              r.source_stamp_ns(),
+              r.source_stamp_ns() + static_cast<std::int64_t>(r.processing_time_s() * 1e9));
+        });
+  if (breakdown)
+    state_sub = node.Subscribe<msg::FlowStatePubSubType>(
+        rt::topic::kFlowState, [&](const msg::FlowState& s, const rt::SampleMeta& meta) {
+          record(arrivals.state, arrivals.state_w, s.source_stamp_ns(), meta);
+        });
   auto command_sub = node.Subscribe<msg::CommandPubSubType>(
-      rt::topic::kControlCommand, [&](const msg::Command& c, const rt::SampleMeta&) {
-        record(arrivals.command, c.source_stamp_ns());
+      rt::topic::kControlCommand, [&](const msg::Command& c, const rt::SampleMeta& meta) {
+        record(arrivals.command, arrivals.command_w, c.source_stamp_ns(), meta);
       });
   if (!image_pub->WaitForReaders(1, 30.0) || !command_sub->WaitForWriters(1, 30.0)) {
     state.SkipWithError("vision or controller did not come up");
@@ -234,25 +297,141 @@ void BM_PipelineLatency(benchmark::State& state, const std::string& profile) {
 
   std::lock_guard<std::mutex> lock(arrivals.mutex);
   const Percentiles command = Summarize(measured, arrivals.command);
-  const Percentiles raw = Summarize(measured, arrivals.raw);
-  const Percentiles filtered = Summarize(measured, arrivals.state);
   state.counters["frames"] = static_cast<double>(measured.size());
   state.counters["commands"] = static_cast<double>(command.count);
   state.counters["missing"] = static_cast<double>(measured.size() - command.count);
   state.counters["p50_us"] = command.p50_us;
   state.counters["p99_us"] = command.p99_us;
   state.counters["max_us"] = command.max_us;
-  state.counters["raw_p50_us"] = raw.p50_us;
-  state.counters["raw_p99_us"] = raw.p99_us;
-  state.counters["state_p50_us"] = filtered.p50_us;
-  state.counters["state_p99_us"] = filtered.p99_us;
+  if (!breakdown) return;
+  // Where the time goes, stage by stage (p50 / p99, µs): frame -> flow/raw written (image
+  // transport and vision), the vision's own processing time, each node's turn (its input
+  // written -> its output written: transport in and compute), the last hop, and frame ->
+  // flow/raw and flow/state arriving here.
+  const auto stage = [&](const std::string& name, const TimeOf& to, const TimeOf* from) {
+    const Percentiles p = Summarize(measured, to, from);
+    state.counters[name + "_p50_us"] = p.p50_us;
+    state.counters[name + "_p99_us"] = p.p99_us;
+  };
+  stage("vision", arrivals.raw_w, nullptr);
+  stage("vision_compute", arrivals.vision_compute, nullptr);
+  stage("estimator", arrivals.state_w, &arrivals.raw_w);
+  stage("controller", arrivals.command_w, &arrivals.state_w);
+  stage("command_hop", arrivals.command, &arrivals.command_w);
+  stage("raw", arrivals.raw, nullptr);
+  stage("state", arrivals.state, nullptr);
 }
 
-BENCHMARK_CAPTURE(BM_PipelineLatency, shm_udp, std::string("shm_udp"))
+// One DDS hop between two processes with nothing else running: the bench writes a flow/state
+// (best effort) at 90 Hz, an echo process answers each with a control/command (reliable) that
+// carries its arrival time. Counters: there (flow/state write -> echo), back (command write ->
+// bench), both one way, in µs. The floor under each of the pipeline's hops.
+int RunEcho(const std::string& profile, const std::string& vehicle, unsigned domain) {
+  flowindi::config::NodeOptions options;
+  options.set_vehicle(vehicle);
+  options.set_domain_id(domain);
+  options.set_profile(profile);
+  options.set_log_level("warn");
+  rt::Node node("latency_echo", options);
+  auto pong = node.Advertise<msg::CommandPubSubType>(rt::topic::kControlCommand);
+  msg::Command reply;
+  auto ping = node.Subscribe<msg::FlowStatePubSubType>(
+      rt::topic::kFlowState, [&](const msg::FlowState& s, const rt::SampleMeta&) {
+        reply.stamp_ns(MonotonicNs());
+        reply.source_stamp_ns(s.source_stamp_ns());
+        pong->Publish(reply);
+      });
+  rt::WaitForShutdown();
+  return 0;
+}
+
+void BM_HopLatency(benchmark::State& state, const std::string& profile) {
+  constexpr int kPings = 3000;
+  const std::string vehicle = flowindi::testing::UniqueVehicle("hop_" + profile);
+  const unsigned domain = flowindi::testing::UniqueDomain();
+  rt::Subprocess echo(
+      rt::ProcessSpec{
+          "/proc/self/exe", {"--echo", profile, vehicle, std::to_string(domain)}, {}, "", {}},
+      [](const std::string& line, bool) { std::cerr << line << '\n'; });
+  flowindi::config::NodeOptions options;
+  options.set_vehicle(vehicle);
+  options.set_domain_id(domain);
+  options.set_profile(profile);
+  options.set_log_level("warn");
+  rt::Node node("hop_bench", options);
+  std::mutex mutex;
+  TimeOf there, back;
+  auto pub = node.Advertise<msg::FlowStatePubSubType>(rt::topic::kFlowState);
+  auto sub = node.Subscribe<msg::CommandPubSubType>(
+      rt::topic::kControlCommand, [&](const msg::Command& c, const rt::SampleMeta&) {
+        const std::int64_t now = MonotonicNs();
+        std::lock_guard<std::mutex> lock(mutex);
+        there.emplace(c.source_stamp_ns(), c.stamp_ns());
+        back.emplace(c.source_stamp_ns(), now);
+      });
+  if (!pub->WaitForReaders(1, 30.0) || !sub->WaitForWriters(1, 30.0)) {
+    state.SkipWithError("echo did not come up");
+    return;
+  }
+  std::vector<std::int64_t> sent;
+  for (auto _ : state) {
+    auto next = std::chrono::steady_clock::now();
+    for (int i = 0; i < kPings; ++i) {
+      next += std::chrono::nanoseconds(static_cast<std::int64_t>(1e9 / kFps));
+      std::this_thread::sleep_until(next);
+      msg::FlowState s;
+      const std::int64_t stamp = MonotonicNs();
+      s.source_stamp_ns(stamp);
+      pub->Publish(s);
+      if (i >= 90) sent.push_back(stamp);  // after 1 s of warm-up
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  echo.Stop(std::chrono::seconds(5));
+  std::lock_guard<std::mutex> lock(mutex);
+  const Percentiles way_there = Summarize(sent, there);
+  const Percentiles way_back = Summarize(sent, back, &there);
+  state.counters["there_p50_us"] = way_there.p50_us;
+  state.counters["there_p99_us"] = way_there.p99_us;
+  state.counters["back_p50_us"] = way_back.p50_us;
+  state.counters["back_p99_us"] = way_back.p99_us;
+  state.counters["missing"] = static_cast<double>(sent.size() - way_back.count);
+}
+
+BENCHMARK_CAPTURE(BM_HopLatency, shm, std::string("shm"))
     ->Iterations(1)
     ->Unit(benchmark::kSecond)
     ->UseRealTime();
-BENCHMARK_CAPTURE(BM_PipelineLatency, udp, std::string("udp"))
+BENCHMARK_CAPTURE(BM_HopLatency, shm_udp, std::string("shm_udp"))
+    ->Iterations(1)
+    ->Unit(benchmark::kSecond)
+    ->UseRealTime();
+BENCHMARK_CAPTURE(BM_HopLatency, udp, std::string("udp"))
+    ->Iterations(1)
+    ->Unit(benchmark::kSecond)
+    ->UseRealTime();
+BENCHMARK_CAPTURE(BM_PipelineLatency, shm_one_core, PipelineCase{"shm", true, false})
+    ->Name("BM_PipelineLatency/shm/one_core")
+    ->Iterations(1)
+    ->Unit(benchmark::kSecond)
+    ->UseRealTime();
+BENCHMARK_CAPTURE(BM_PipelineLatency, shm_any_core, PipelineCase{"shm", false, false})
+    ->Name("BM_PipelineLatency/shm/any_core")
+    ->Iterations(1)
+    ->Unit(benchmark::kSecond)
+    ->UseRealTime();
+BENCHMARK_CAPTURE(BM_PipelineLatency, shm_udp_one_core, PipelineCase{"shm_udp", true, false})
+    ->Name("BM_PipelineLatency/shm_udp/one_core")
+    ->Iterations(1)
+    ->Unit(benchmark::kSecond)
+    ->UseRealTime();
+BENCHMARK_CAPTURE(BM_PipelineLatency, udp_one_core, PipelineCase{"udp", true, false})
+    ->Name("BM_PipelineLatency/udp/one_core")
+    ->Iterations(1)
+    ->Unit(benchmark::kSecond)
+    ->UseRealTime();
+BENCHMARK_CAPTURE(BM_PipelineLatency, shm_one_core_breakdown, PipelineCase{"shm", true, true})
+    ->Name("BM_PipelineLatency/shm/one_core/breakdown")
     ->Iterations(1)
     ->Unit(benchmark::kSecond)
     ->UseRealTime();
@@ -261,6 +440,9 @@ BENCHMARK_CAPTURE(BM_PipelineLatency, udp, std::string("udp"))
 
 int main(int argc, char** argv) {
   rt::InstallShutdownHandling();
+  if (argc == 5 && std::string(argv[1]) == "--echo") {
+    return RunEcho(argv[2], argv[3], static_cast<unsigned>(std::stoul(argv[4])));
+  }
   benchmark::Initialize(&argc, argv);
   if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 2;
   benchmark::RunSpecifiedBenchmarks();
