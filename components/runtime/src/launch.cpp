@@ -359,8 +359,8 @@ std::unique_ptr<Subprocess> Launcher::Start(const PlannedProcess& process) {
     cpus += (cpus.empty() ? "" : ",") + std::to_string(cpu);
   log_.Info("start", {{"process", process.name},
                       {"role", process.role},
-                      {"cpus", cpus.empty() ? std::string("any") : cpus},
-                      {"command", command}});
+                      {"command", command},
+                      {"cpus", cpus.empty() ? std::string("any") : cpus}});
   const std::string name = process.name;
   return std::make_unique<Subprocess>(
       process.spec,
