@@ -317,8 +317,12 @@ std::set<std::string> FastDdsShmFiles() {
 
 std::vector<std::string> RemoveOrphanedShm(const std::set<std::string>& keep) {
   std::vector<std::string> removed;
+  // The files first, then who uses them: a file that another run creates in between is then
+  // either not listed or already held by its creator. The other order unlinked live segments
+  // of runs starting alongside (their peers then lost samples, or crashed).
+  const std::set<std::string> candidates = FastDdsShmFiles();
   const std::set<std::string> in_use = ShmFilesInUse();
-  for (const std::string& name : FastDdsShmFiles()) {
+  for (const std::string& name : candidates) {
     if (keep.count(name) != 0 || in_use.count(name) != 0) continue;
     const std::string path = "/dev/shm/" + name;
     struct stat info {};

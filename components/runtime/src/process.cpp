@@ -216,6 +216,15 @@ int Subprocess::Stop(std::chrono::duration<double> grace) {
 }
 
 void AddShmFilesOf(const std::filesystem::path& proc_dir, std::set<std::string>* names) {
+  // Descriptors before mappings: a segment is mapped before its descriptor is closed, so a
+  // process creating one as we look is caught by one or the other.
+  std::error_code fd_error;
+  for (const auto& fd : std::filesystem::directory_iterator(proc_dir / "fd", fd_error)) {
+    std::error_code link_error;
+    const std::filesystem::path target = std::filesystem::read_symlink(fd.path(), link_error);
+    if (!link_error && target.parent_path() == "/dev/shm")
+      names->insert(target.filename().string());
+  }
   std::ifstream maps(proc_dir / "maps");
   std::string line;
   while (std::getline(maps, line)) {
@@ -225,13 +234,6 @@ void AddShmFilesOf(const std::filesystem::path& proc_dir, std::set<std::string>*
     const std::size_t deleted = name.find(" (deleted)");
     if (deleted != std::string::npos) name.erase(deleted);
     names->insert(name);
-  }
-  std::error_code fd_error;
-  for (const auto& fd : std::filesystem::directory_iterator(proc_dir / "fd", fd_error)) {
-    std::error_code link_error;
-    const std::filesystem::path target = std::filesystem::read_symlink(fd.path(), link_error);
-    if (!link_error && target.parent_path() == "/dev/shm")
-      names->insert(target.filename().string());
   }
 }
 
