@@ -2,6 +2,7 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -111,10 +112,39 @@ std::string ReadFile(const std::string& path) {
 }
 
 double JsonNumber(const std::string& json, const std::string& key) {
-  const std::regex pattern("\"" + key + "\": (-?[0-9.eE+-]+)");
+  const std::regex pattern("\"" + key + "\": ?(-?[0-9.eE+-]+)");
   std::smatch match;
   if (!std::regex_search(json, match, pattern)) return std::nan("");
   return std::stod(match[1]);
+}
+
+runtime::Subprocess::LineHandler CapturedOutput::Handler() {
+  return [this](const std::string& line, bool) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    text_ += line + "\n";
+  };
+}
+
+std::string CapturedOutput::Get() {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return text_;
+}
+
+std::vector<pid_t> ProcessesWith(const std::string& marker) {
+  std::vector<pid_t> pids;
+  std::error_code error;
+  for (const auto& entry : std::filesystem::directory_iterator("/proc", error)) {
+    const std::string name = entry.path().filename().string();
+    if (name.empty() || !std::all_of(name.begin(), name.end(), ::isdigit)) continue;
+    std::ifstream in(entry.path() / "cmdline", std::ios::binary);
+    std::string cmdline((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    std::replace(cmdline.begin(), cmdline.end(), '\0', ' ');
+    // A zombie has an empty command line: only live processes count.
+    if (cmdline.find(marker) != std::string::npos && std::stoi(name) != getpid()) {
+      pids.push_back(std::stoi(name));
+    }
+  }
+  return pids;
 }
 
 void KeepForInspection(const std::vector<std::string>& folders) {

@@ -2,8 +2,11 @@
 // run in parallel on one DDS domain, temporary files.
 #pragma once
 
+#include <mutex>
 #include <string>
 #include <vector>
+
+#include <sys/types.h>
 
 #include "flowindi/config/node.pb.h"
 #include "flowindi/runtime/process.h"
@@ -55,11 +58,27 @@ CommandResult RunCommand(const std::string& executable, const std::vector<std::s
 // Names of the /dev/shm segments Fast DDS created (fastrtps_*), to check nothing leaks.
 std::vector<std::string> FastDdsShmSegments();
 
+// Output of a long-running helper process, kept for a test's checks and failure messages.
+class CapturedOutput {
+ public:
+  // A line handler for runtime::Subprocess that appends each line.
+  runtime::Subprocess::LineHandler Handler();
+  std::string Get();
+
+ private:
+  std::mutex mutex_;
+  std::string text_;
+};
+
+// Live processes (not this one) whose command line contains `marker`, e.g. a run's unique
+// vehicle name.
+std::vector<pid_t> ProcessesWith(const std::string& marker);
+
 // The whole file (binary), or "" if it cannot be read.
 std::string ReadFile(const std::string& path);
 
-// The first number after "key": in a JSON text as Python's json.dump writes it (the flight
-// report's report.json), or NaN if there is none.
+// The first number after "key": in a JSON text, with or without a space after the colon (the
+// flight report's report.json, a tool's one-line summary), or NaN if there is none.
 double JsonNumber(const std::string& json, const std::string& key);
 
 // With FLOWINDI_KEEP_REPORT=<dir> set, copies each folder into <dir>/<its name> so a person can

@@ -59,6 +59,17 @@ constexpr double kFps = 90.0;
 constexpr int kImuPerFrame = 5;     // 450 Hz IMU, phase-locked to the frames
 constexpr int kPeriodFrames = 900;  // the sway repeats every 10 s: pre-render one period
 
+// The options of the bench's own nodes: the run's vehicle, domain and profile, quiet logs.
+flowindi::config::NodeOptions BenchNodeOptions(const std::string& vehicle, unsigned domain,
+                                               const std::string& profile) {
+  flowindi::config::NodeOptions options;
+  options.set_vehicle(vehicle);
+  options.set_domain_id(domain);
+  options.set_profile(profile);
+  options.set_log_level("warn");
+  return options;
+}
+
 std::int64_t MonotonicNs() {
   return rt::MonotonicClock().NowNs();
 }
@@ -207,12 +218,8 @@ void BM_PipelineLatency(benchmark::State& state, const PipelineCase& run) {
         quiet));
   }
 
-  flowindi::config::NodeOptions options;
-  options.set_vehicle(vehicle);
-  options.set_domain_id(static_cast<unsigned>(std::stoul(domain)));
-  options.set_profile(profile);
-  options.set_log_level("warn");
-  rt::Node node("latency_bench", options);
+  rt::Node node("latency_bench",
+                BenchNodeOptions(vehicle, static_cast<unsigned>(std::stoul(domain)), profile));
   Arrivals arrivals;
   rt::QosOverrides imu_qos;
   imu_qos.history_depth = 16;
@@ -327,12 +334,7 @@ void BM_PipelineLatency(benchmark::State& state, const PipelineCase& run) {
 // carries its arrival time. Counters: there (flow/state write -> echo), back (command write ->
 // bench), both one way, in µs. The floor under each of the pipeline's hops.
 int RunEcho(const std::string& profile, const std::string& vehicle, unsigned domain) {
-  flowindi::config::NodeOptions options;
-  options.set_vehicle(vehicle);
-  options.set_domain_id(domain);
-  options.set_profile(profile);
-  options.set_log_level("warn");
-  rt::Node node("latency_echo", options);
+  rt::Node node("latency_echo", BenchNodeOptions(vehicle, domain, profile));
   auto pong = node.Advertise<msg::CommandPubSubType>(rt::topic::kControlCommand);
   msg::Command reply;
   auto ping = node.Subscribe<msg::FlowStatePubSubType>(
@@ -353,12 +355,7 @@ void BM_HopLatency(benchmark::State& state, const std::string& profile) {
       rt::ProcessSpec{
           "/proc/self/exe", {"--echo", profile, vehicle, std::to_string(domain)}, {}, "", {}},
       [](const std::string& line, bool) { std::cerr << line << '\n'; });
-  flowindi::config::NodeOptions options;
-  options.set_vehicle(vehicle);
-  options.set_domain_id(domain);
-  options.set_profile(profile);
-  options.set_log_level("warn");
-  rt::Node node("hop_bench", options);
+  rt::Node node("hop_bench", BenchNodeOptions(vehicle, domain, profile));
   std::mutex mutex;
   TimeOf there, back;
   auto pub = node.Advertise<msg::FlowStatePubSubType>(rt::topic::kFlowState);

@@ -224,18 +224,6 @@ std::string PidsIn(const std::string& netns) {
   return pids;
 }
 
-bool AnyProcessWith(const std::string& marker) {
-  for (const auto& entry : fs::directory_iterator("/proc")) {
-    const std::string name = entry.path().filename().string();
-    if (!std::all_of(name.begin(), name.end(), ::isdigit)) continue;
-    std::ifstream in(entry.path() / "cmdline", std::ios::binary);
-    std::string cmdline((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-    std::replace(cmdline.begin(), cmdline.end(), '\0', ' ');
-    if (cmdline.find(marker) != std::string::npos) return true;
-  }
-  return false;
-}
-
 // The /dev/shm files that the processes of the given network namespaces (by inode of
 // /run/netns/<name>) map or hold open now.
 std::set<std::string> ShmFilesOfNamespaces(const std::set<ino_t>& netns_inodes) {
@@ -306,22 +294,6 @@ std::vector<LinkDirection> LinkCounters(const std::string& down_output) {
   }
   return out;
 }
-
-// Output of a long-running helper, kept for its checks and failure messages.
-struct Captured {
-  std::mutex mutex;
-  std::string text;
-  rt::Subprocess::LineHandler Handler() {
-    return [this](const std::string& line, bool) {
-      std::lock_guard<std::mutex> lock(mutex);
-      text += line + "\n";
-    };
-  }
-  std::string Get() {
-    std::lock_guard<std::mutex> lock(mutex);
-    return text;
-  }
-};
 
 class MultiHost : public ::testing::Test {
  protected:
@@ -404,8 +376,10 @@ class MultiHost : public ::testing::Test {
     for (const std::string& name : Namespaces()) {
       EXPECT_NE(name.rfind(prefix_, 0), 0u) << "namespace " << name << " is left";
     }
-    EXPECT_FALSE(AnyProcessWith("--tap-a " + Host("gsa"))) << "the link emulator is still running";
-    EXPECT_FALSE(AnyProcessWith(vehicle_)) << "a process of vehicle " << vehicle_ << " is left";
+    EXPECT_TRUE(flowindi::testing::ProcessesWith("--tap-a " + Host("gsa")).empty())
+        << "the link emulator is still running";
+    EXPECT_TRUE(flowindi::testing::ProcessesWith(vehicle_).empty())
+        << "a process of vehicle " << vehicle_ << " is left";
     EXPECT_FALSE(fs::exists("/run/flowindi-linkem-" + prefix_ + ".pid"));
     EXPECT_FALSE(fs::exists("/run/flowindi-linkem-" + prefix_ + ".log"));
     EXPECT_FALSE(fs::exists("/sys/class/net/" + Host("gsa")));
@@ -628,7 +602,7 @@ class MultiHost : public ::testing::Test {
   std::unique_ptr<ShmWatch> shm_watch_;
   std::set<std::string> shm_used_;  // by the test's processes, known after TakeDownHosts()
   std::unique_ptr<rt::Subprocess> discovery_server_;
-  Captured discovery_output_;
+  flowindi::testing::CapturedOutput discovery_output_;
 };
 
 // GIVEN three hosts on one network with multicast, the ground station 20 ms / 5 % away
@@ -648,7 +622,7 @@ TEST_F(MultiHost, DiscoveryServerProfileLandsWhereMulticastCannotDiscover) {
   ASSERT_NO_FATAL_FAILURE(BringUpHosts(/*multicast=*/false));
   {
     // Multicast discovery alone cannot join the vehicle and the ground station here.
-    Captured publisher_output;
+    flowindi::testing::CapturedOutput publisher_output;
     rt::ProcessSpec publisher;
     publisher.wrapper = {"ip", "netns", "exec", Host("veh")};
     publisher.executable = Binary("flowindi_test_peer");

@@ -48,21 +48,6 @@ wait mode land timeout 20
 wait mode touchdown timeout 180
 )";
 
-struct Captured {
-  std::mutex mutex;
-  std::string text;
-  rt::Subprocess::LineHandler Handler() {
-    return [this](const std::string& line, bool) {
-      std::lock_guard<std::mutex> lock(mutex);
-      text += line + "\n";
-    };
-  }
-  std::string Get() {
-    std::lock_guard<std::mutex> lock(mutex);
-    return text;
-  }
-};
-
 }  // namespace
 
 TEST(GroundStationLanding, ScriptedConsoleLandsRecorderLogsReportReproducesTheFigures) {
@@ -80,7 +65,7 @@ TEST(GroundStationLanding, ScriptedConsoleLandsRecorderLogsReportReproducesTheFi
   const std::string log = dir.path() + "/landing.flog";
 
   // GIVEN the recorder, the controller and the simulator, each a process on one DDS domain
-  Captured recorder_out, controller_out, simulation_out;
+  flowindi::testing::CapturedOutput recorder_out, controller_out, simulation_out;
   rt::ProcessSpec recorder_spec;
   recorder_spec.executable = Binary("flowindi_recorder");
   recorder_spec.args =

@@ -20,23 +20,7 @@ namespace {
 
 namespace fs = std::filesystem;
 using flowindi::testing::Binary;
-
-// Processes whose command line contains `marker` (the run's unique vehicle name).
-std::vector<pid_t> ProcessesWith(const std::string& marker) {
-  std::vector<pid_t> pids;
-  for (const auto& entry : fs::directory_iterator("/proc")) {
-    const std::string name = entry.path().filename().string();
-    if (!std::all_of(name.begin(), name.end(), ::isdigit)) continue;
-    std::ifstream in(entry.path() / "cmdline", std::ios::binary);
-    std::string cmdline((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-    std::replace(cmdline.begin(), cmdline.end(), '\0', ' ');
-    if (cmdline.find(marker) != std::string::npos && std::stoi(name) != getpid()) {
-      // A zombie still has an empty cmdline; only count live ones.
-      pids.push_back(std::stoi(name));
-    }
-  }
-  return pids;
-}
+using flowindi::testing::ProcessesWith;
 
 class LaunchRun {
  public:

@@ -2,7 +2,6 @@
 // lockstep (camera_peer.cpp): one flow/raw per frame and one flow/state per flow/raw, in
 // order, with the frame's stamp, black frames flagged, the filtered flow close to the truth,
 // and a clean shutdown.
-#include <regex>
 #include <set>
 #include <thread>
 
@@ -15,15 +14,9 @@
 namespace {
 
 using flowindi::testing::Binary;
+using flowindi::testing::JsonNumber;
 using flowindi::testing::UniqueDomain;
 using flowindi::testing::UniqueVehicle;
-
-double JsonNumber(const std::string& text, const std::string& key) {
-  const std::regex pattern("\"" + key + "\":(-?[0-9.]+)");
-  std::smatch match;
-  if (!std::regex_search(text, match, pattern)) return -1e9;
-  return std::stod(match[1]);
-}
 
 class VisionEstimatorProcesses : public ::testing::TestWithParam<std::string> {};
 
@@ -87,6 +80,7 @@ TEST_P(VisionEstimatorProcesses, AnswerEveryFrameOnceWithItsStamp) {
   std::printf("[ shm ] %zu unused Fast DDS files of this run removed\n", removed.size());
 }
 
-INSTANTIATE_TEST_SUITE_P(Profiles, VisionEstimatorProcesses, ::testing::Values("shm_udp", "shm", "udp"));
+INSTANTIATE_TEST_SUITE_P(Profiles, VisionEstimatorProcesses,
+                         ::testing::Values("shm_udp", "shm", "udp"));
 
 }  // namespace
