@@ -52,6 +52,8 @@ fi
 if [[ -z "$controller" ]]; then
   controller="$(sed -n 's/^# controller: *//p' "$mission" | head -1)"
 fi
+vision="$(sed -n 's/^# vision: *//p' "$mission" | head -1)"
+vision="${vision:-vision.pbtxt}"
 out="${out:-$PWD/flowindi_out/$name-$(date -u +%Y%m%dT%H%M%SZ)}"
 if [[ -e "$out/flight.flog" ]]; then
   echo "deploy/run.sh: $out already holds a flight; choose another --out" >&2
@@ -61,10 +63,11 @@ fi
 source "$root/deploy/common.sh"
 flowindi_build
 bin="$FLOWINDI_BUILD_DIR/bin"
-echo "== flying $name (controller $controller), output in $out"
+echo "== flying $name (controller $controller, vision $vision), output in $out"
 status=0
 "$bin/flowindi_launch" flight --output "$out" --set "scenario=$scenario" \
-  --set "controller=$controller" --set "mission=$mission" "${launch_args[@]}" || status=$?
+  --set "controller=$controller" --set "vision=$vision" --set "mission=$mission" \
+  "${launch_args[@]}" || status=$?
 
 echo
 echo "================================ summary ================================"

@@ -49,6 +49,8 @@ VisionParams ToParams(const flowindi::config::VisionConfig& config) {
   p.divergence.statistic = Statistic(v.statistic());
   p.divergence.min_pairs = v.min_pairs();
   p.divergence.sample_seed = v.sample_seed();
+  p.divergence.slope_compensation = v.slope_compensation();
+  p.divergence.slope_full_flow_radps = v.slope_full_flow_radps();
   const auto& i = config.image();
   p.image.black_level = i.black_level();
   p.image.saturated_level = i.saturated_level();

@@ -2,6 +2,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
+
+#include <Eigen/Cholesky>
 
 namespace flowindi::vision {
 namespace {
@@ -22,6 +25,29 @@ SizeDivergence::SizeDivergence(const VisionParams::Divergence& params, std::uint
   const std::size_t most =
       params.max_pairs == 0 ? all_pairs : std::min<std::size_t>(params.max_pairs, all_pairs);
   ratios_.reserve(most);
+  if (params.slope_compensation > 0.0) directions_.reserve(most);
+}
+
+double SizeDivergence::SlopeCorrected(const Eigen::Vector2d& motion) const noexcept {
+  // Least squares of ratio = b0 + b1 cos^2 + b2 sin cos over the pairs (normal equations).
+  Eigen::Matrix3d normal = Eigen::Matrix3d::Zero();
+  Eigen::Vector3d rhs = Eigen::Vector3d::Zero();
+  const Eigen::Vector2d along = motion.normalized();
+  for (std::size_t k = 0; k < ratios_.size(); ++k) {
+    const double c = directions_[k].dot(along);
+    const double s = along.x() * directions_[k].y() - along.y() * directions_[k].x();
+    const Eigen::Vector3d x(1.0, c * c, s * c);
+    normal.noalias() += x * x.transpose();
+    rhs.noalias() += x * ratios_[k];
+  }
+  const Eigen::LDLT<Eigen::Matrix3d> solver(normal);
+  // Pairs all along one direction leave b1 unknown: no correction then.
+  if (solver.info() != Eigen::Success || solver.vectorD().minCoeff() <
+                                             1e-3 * static_cast<double>(ratios_.size())) {
+    return std::numeric_limits<double>::quiet_NaN();
+  }
+  const Eigen::Vector3d b = solver.solve(rhs);
+  return b(0) - b(1);
 }
 
 SizeDivergence::Result SizeDivergence::Compute(const Eigen::Vector2d* previous,
@@ -30,15 +56,19 @@ SizeDivergence::Result SizeDivergence::Compute(const Eigen::Vector2d* previous,
                                                std::uint64_t frame_index) noexcept {
   Result result;
   ratios_.clear();
+  directions_.clear();
   n = std::min<std::size_t>(n, max_points_);
   if (n < 2 || !(dt_s > 0.0)) return result;
+  const bool directions = params_.slope_compensation > 0.0;
   const double min_distance2 = min_pair_distance * min_pair_distance;
   const auto add_pair = [&](std::size_t i, std::size_t j) {
-    const double before2 = (previous[i] - previous[j]).squaredNorm();
+    const Eigen::Vector2d before = previous[i] - previous[j];
+    const double before2 = before.squaredNorm();
     if (before2 < min_distance2 || before2 <= 0.0) return;
     const double after2 = (current[i] - current[j]).squaredNorm();
     // (kappa_before - kappa_after) / kappa_before
     ratios_.push_back(1.0 - std::sqrt(after2 / before2));
+    if (directions) directions_.push_back(before / std::sqrt(before2));
   };
 
   const std::size_t all_pairs = n * (n - 1) / 2;
@@ -70,6 +100,18 @@ SizeDivergence::Result SizeDivergence::Compute(const Eigen::Vector2d* previous,
   }
   result.divergence_radps = statistic / dt_s;
   result.ok = result.pairs >= params_.min_pairs;
+  if (directions && result.ok) {
+    Eigen::Vector2d motion = Eigen::Vector2d::Zero();
+    for (std::size_t i = 0; i < n; ++i) motion += current[i] - previous[i];
+    motion /= static_cast<double>(n);
+    const double share = params_.slope_compensation *
+                         std::min(1.0, motion.norm() / dt_s / params_.slope_full_flow_radps);
+    const double corrected = share > 0.0 ? SlopeCorrected(motion) : 0.0;
+    if (std::isfinite(corrected)) {
+      result.divergence_radps += share * (corrected / dt_s - result.divergence_radps);
+      result.compensation = share;
+    }
+  }
   return result;
 }
 

@@ -73,6 +73,13 @@ void VisionParams::Validate() const {
     throw std::invalid_argument("divergence.statistic must be MEDIAN or MEAN");
   }
   RequireRange<std::uint32_t>("divergence.min_pairs", divergence.min_pairs, 1, 100000);
+  RequireRange("divergence.slope_compensation", divergence.slope_compensation, 0.0, 1.0);
+  RequireRange("divergence.slope_full_flow_radps", divergence.slope_full_flow_radps, 0.01, 10.0);
+  if (divergence.slope_compensation > 0.0 && divergence.statistic != FlowStatistic::kMean) {
+    throw std::invalid_argument(
+        "divergence.slope_compensation needs divergence.statistic MEAN (it is a least-squares "
+        "fit over the pairs)");
+  }
 
   RequireRange("image.black_level", image.black_level, 0.0, 255.0);
   RequireRange("image.saturated_level", image.saturated_level, image.black_level, 255.0);

@@ -51,13 +51,13 @@ TEST_P(FlightScenarios, TheWholePipelineFliesTheScenario) {
   TempDir dir("flight_" + c.scenario);
   const std::string out = dir.path() + "/out";
   const std::string mission = SourceDir() + "/deploy/missions/" + c.scenario + ".console";
-  std::string controller;
+  // The mission names its controller, and its vision config if not the default.
+  std::string controller, vision = "vision.pbtxt";
   {
     std::ifstream in(mission);
-    std::string line;
-    const std::string tag = "# controller: ";
-    while (std::getline(in, line)) {
-      if (line.rfind(tag, 0) == 0) controller = line.substr(tag.size());
+    for (std::string line; std::getline(in, line);) {
+      if (line.rfind("# controller: ", 0) == 0) controller = line.substr(14);
+      if (line.rfind("# vision: ", 0) == 0) vision = line.substr(10);
     }
   }
   ASSERT_FALSE(controller.empty()) << mission << " names no controller";
@@ -67,7 +67,8 @@ TEST_P(FlightScenarios, TheWholePipelineFliesTheScenario) {
       RunCommand(Binary("flowindi_launch"),
                  {"flight", "--output", out, "--vehicle", UniqueVehicle("fl"), "--domain",
                   std::to_string(UniqueDomain()), "--set", "scenario=" + c.scenario, "--set",
-                  "controller=" + controller, "--set", "mission=" + mission},
+                  "controller=" + controller, "--set", "vision=" + vision, "--set",
+                  "mission=" + mission},
                  900);
 
   // THEN the run succeeds, with every process accounted for and the report written

@@ -1,7 +1,9 @@
 // Size divergence (paper eq. size_divergence) on corner sets with known motion.
 #include "flowindi/vision/size_divergence.h"
 
+#include <cmath>
 #include <random>
+#include <stdexcept>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -114,6 +116,111 @@ TEST(SizeDivergence, TooFewPairsIsNotOk) {
   SizeDivergence divergence(params, 10);
   const Frames f = Approach(10, 1.0, 0.99, 0.0, 8);
   EXPECT_FALSE(divergence.Compute(f.previous.data(), f.current.data(), 10, 0.0, 0.0, 0).ok);
+}
+
+// Corners on the plane n . P = d (camera coordinates, Z along the optical axis), seen before and
+// after the camera moved by velocity * kDt; the true divergence is d-dot / d at the later frame.
+struct PlaneFrames {
+  Frames frames;
+  double true_divergence_radps = 0.0;
+};
+
+PlaneFrames OverPlane(int n, const Eigen::Vector3d& normal, double d_m,
+                      const Eigen::Vector3d& velocity_mps, std::uint32_t seed) {
+  std::mt19937 rng(seed);
+  std::uniform_real_distribution<double> where(-0.35, 0.35);
+  const Eigen::Vector3d unit = normal.normalized();
+  const Eigen::Vector3d moved = velocity_mps * kDt;
+  PlaneFrames out;
+  for (int i = 0; i < n; ++i) {
+    const Eigen::Vector3d ray(where(rng), where(rng), 1.0);
+    const Eigen::Vector3d p = ray * d_m / unit.dot(ray);
+    const Eigen::Vector3d q = p - moved;
+    out.frames.previous.push_back(p.head<2>() / p.z());
+    out.frames.current.push_back(q.head<2>() / q.z());
+  }
+  const double d1 = d_m - unit.dot(moved);
+  out.true_divergence_radps = (d1 - d_m) / (d1 * kDt);
+  return out;
+}
+
+VisionParams::Divergence Compensated() {
+  VisionParams::Divergence params;
+  params.slope_compensation = 1.0;
+  return params;
+}
+
+TEST(SizeDivergence, OverASlopeItSeesTheSlopeBackwardsUnlessCompensated) {
+  // GIVEN a surface rising 0.3 m per m ahead (+y), 1 m below the camera, flown towards at
+  // 0.8 m/s while descending at 0.1 m/s: the surface comes closer at 0.34 m/s
+  const double slope = 0.3;
+  const PlaneFrames p = OverPlane(25, Eigen::Vector3d(0.0, slope, 1.0),
+                                  1.0 / std::sqrt(1.0 + slope * slope),
+                                  Eigen::Vector3d(0.0, 0.8, 0.1), 11);
+  ASSERT_NEAR(p.true_divergence_radps, -0.34, 0.01);
+  // WHEN the divergence is measured plain and with the slope correction
+  const SizeDivergence::Result plain = Compute(VisionParams::Divergence(), p.frames);
+  const SizeDivergence::Result corrected = Compute(Compensated(), p.frames);
+  // THEN the plain size divergence reads -(0.1 - 0.24 / 2) = +0.02: the rise as moving away
+  ASSERT_TRUE(plain.ok);
+  EXPECT_NEAR(plain.divergence_radps, 0.02, 0.02);
+  EXPECT_EQ(plain.compensation, 0.0);
+  // AND the corrected one gives the truth
+  ASSERT_TRUE(corrected.ok);
+  EXPECT_EQ(corrected.compensation, 1.0);
+  EXPECT_NEAR(corrected.divergence_radps, p.true_divergence_radps, 0.01);
+}
+
+TEST(SizeDivergence, TheCorrectionHoldsForAnySlopeDirectionAndLeavesFlatGroundAlone) {
+  // GIVEN the same flight over a surface rising sideways (+x), then obliquely, then flat
+  for (const Eigen::Vector3d& normal :
+       {Eigen::Vector3d(0.3, 0.0, 1.0), Eigen::Vector3d(0.2, -0.25, 1.0),
+        Eigen::Vector3d(0.0, 0.0, 1.0)}) {
+    const double d = 1.0 / normal.norm();
+    const PlaneFrames p = OverPlane(25, normal, d, Eigen::Vector3d(0.0, 0.8, 0.1), 12);
+    // THEN the corrected divergence is the truth
+    const SizeDivergence::Result corrected = Compute(Compensated(), p.frames);
+    ASSERT_TRUE(corrected.ok);
+    EXPECT_NEAR(corrected.divergence_radps, p.true_divergence_radps, 0.01) << normal.transpose();
+  }
+  // AND over flat ground both agree with the paper's
+  const PlaneFrames flat = OverPlane(25, Eigen::Vector3d(0.0, 0.0, 1.0), 1.0,
+                                     Eigen::Vector3d(0.3, 0.8, 0.1), 13);
+  EXPECT_NEAR(Compute(Compensated(), flat.frames).divergence_radps,
+              Compute(VisionParams::Divergence(), flat.frames).divergence_radps, 1e-3);
+}
+
+TEST(SizeDivergence, TheCorrectionFadesOutWithTheLateralFlow) {
+  // GIVEN the rising surface flown towards at a quarter of the full-correction flow
+  VisionParams::Divergence params = Compensated();
+  params.slope_full_flow_radps = 3.2;  // the flow is 0.8 rad/s at 1 m
+  const double slope = 0.3;
+  const PlaneFrames p = OverPlane(25, Eigen::Vector3d(0.0, slope, 1.0),
+                                  1.0 / std::sqrt(1.0 + slope * slope),
+                                  Eigen::Vector3d(0.0, 0.8, 0.1), 14);
+  const double plain = Compute(VisionParams::Divergence(), p.frames).divergence_radps;
+  const SizeDivergence::Result r = Compute(params, p.frames);
+  // THEN a quarter of the correction is applied
+  EXPECT_NEAR(r.compensation, 0.25, 0.02);
+  EXPECT_NEAR(r.divergence_radps, plain + r.compensation * (p.true_divergence_radps - plain),
+              0.01);
+  // AND in hover there is nothing to correct and no direction to correct along
+  const PlaneFrames still = OverPlane(25, Eigen::Vector3d(0.0, slope, 1.0), 1.0,
+                                      Eigen::Vector3d(0.0, 0.0, 0.0), 15);
+  const SizeDivergence::Result hover = Compute(Compensated(), still.frames);
+  EXPECT_EQ(hover.compensation, 0.0);
+  EXPECT_NEAR(hover.divergence_radps, 0.0, 1e-12);
+}
+
+TEST(SizeDivergence, SlopeCompensationNeedsTheMean) {
+  VisionParams params;
+  params.divergence.slope_compensation = 1.0;
+  params.divergence.statistic = FlowStatistic::kMedian;
+  EXPECT_THROW(params.Validate(), std::invalid_argument);
+  params.divergence.statistic = FlowStatistic::kMean;
+  EXPECT_NO_THROW(params.Validate());
+  params.divergence.slope_compensation = 1.5;
+  EXPECT_THROW(params.Validate(), std::invalid_argument);
 }
 
 }  // namespace

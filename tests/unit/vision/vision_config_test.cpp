@@ -46,6 +46,17 @@ TEST(VisionConfig, TheShippedFileSetsEverySettingToItsDefault) {
   EXPECT_TRUE(ToParams(file.message) == VisionParams());
 }
 
+TEST(VisionConfig, TheTerrainFileDiffersFromTheDefaultsByTheSlopeCorrectionOnly) {
+  const auto file = runtime::LoadConfigFile<VisionConfig>(flowindi::testing::SourceDir() +
+                                                          "/deploy/config/vision_terrain.pbtxt");
+  ExpectEveryFieldSet(file.message);
+  VisionParams params = ToParams(file.message);
+  EXPECT_DOUBLE_EQ(params.divergence.slope_compensation, 0.8);
+  EXPECT_NO_THROW(params.Validate());
+  params.divergence.slope_compensation = 0.0;
+  EXPECT_TRUE(params == VisionParams());
+}
+
 TEST(VisionConfig, EnumsAndValuesMap) {
   VisionConfig config;
   config.mutable_flow()->set_lateral_statistic(VisionConfig::MEAN);

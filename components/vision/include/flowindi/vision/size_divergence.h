@@ -7,6 +7,20 @@
 // surface spreads the corners apart (kappa grows), so theta_z < 0. Both frames' corners must be
 // in the same camera orientation (derotated), and in normalised image coordinates so that fx and
 // fy may differ. Over all pairs, or a deterministic sample; mean (the paper) or median.
+//
+// Over a sloped surface, with lateral motion. For a plane n . P = d in camera coordinates and
+// a camera velocity T, the flow's gradient at the image centre is
+//   A = (T_z n_z / d) I - (1/d) T_xy n_xy^T,
+// so a pair along the unit direction e changes length at the rate e^T A e: the approach term
+// a = T_z n_z / d alike in every direction, less a term along the motion. The true divergence,
+// d-dot / d, is -(a + L) with L = T . n_xy / d; the size divergence, the mean over
+// directions, is -(a - L / 2): the slope's term with the wrong sign and half its size
+// (flying towards a rise compresses the image along the motion while the surface comes
+// closer). Fitting each pair's ratio against its direction phi to the motion,
+//   ratio = b0 + b1 cos^2 phi + b2 sin phi cos phi,
+// gives b0 = -a dt (across the motion) and b1 = L dt (along it), so theta_z = (b0 - b1) / dt,
+// whatever the slope's direction. slope_compensation blends that in; it needs the lateral
+// flow's direction, and is whole from slope_full_flow_radps of it.
 #pragma once
 
 #include <cstdint>
@@ -27,6 +41,7 @@ class SizeDivergence {
     double divergence_radps = 0.0;  // [rad/s] theta_z
     std::uint32_t pairs = 0;        // pairs used
     bool ok = false;                // pairs >= params.min_pairs
+    double compensation = 0.0;      // [-] share of the slope correction applied
   };
 
   // previous[i], current[i]: the same corner in both frames, normalised image coordinates.
@@ -36,9 +51,14 @@ class SizeDivergence {
                  double dt_s, double min_pair_distance, std::uint64_t frame_index) noexcept;
 
  private:
+  // theta_z dt corrected for the slope (the fit above), or NaN if the pairs' directions do
+  // not span enough to fit it.
+  double SlopeCorrected(const Eigen::Vector2d& motion) const noexcept;
+
   VisionParams::Divergence params_;
   std::uint32_t max_points_;
   std::vector<double> ratios_;
+  std::vector<Eigen::Vector2d> directions_;  // unit direction of each pair, earlier frame
 };
 
 }  // namespace flowindi::vision

@@ -58,6 +58,12 @@ struct VisionParams {
     FlowStatistic statistic = FlowStatistic::kMean;  // eq. size_divergence uses the mean
     std::uint32_t min_pairs = 10;                    // [-] fewer: invalid (divergence)
     std::uint64_t sample_seed = 1;                   // [-] seed of the pair sample
+    // [-] in [0, 1]: 0 the paper's size divergence; 1 corrected for a sloped surface under
+    // lateral motion (size_divergence.h). Needs the mean statistic.
+    double slope_compensation = 0.0;
+    // [rad/s] lateral flow from which the correction is whole; proportionally less below,
+    // where the direction of motion is uncertain and the slope term small.
+    double slope_full_flow_radps = 0.3;
     bool operator==(const Divergence&) const = default;
   } divergence;
   struct Image {
