@@ -49,6 +49,7 @@ struct Stats {
   std::uint64_t valid_out = 0;
   std::uint64_t invalid_out = 0;
   std::uint64_t last_reported_in = 0;
+  std::uint64_t repeats = 0;  // flow/raw of the frame answered last, answered again
   FlowStatus last_status = FlowStatus::kFirstFrame;
   bool last_valid = false;
 };
@@ -67,6 +68,13 @@ int Run(const rt::NodeConfig<flowindi::config::EstimatorConfig>& cfg,
   auto subscription = node.Subscribe<msg::FlowRawPubSubType>(
       rt::topic::kFlowRaw, [&](const msg::FlowRaw& raw, const rt::SampleMeta&) {
         std::lock_guard<std::mutex> lock(mutex);
+        // The same frame again (a simulator repeats frame 0 until it is answered): the same
+        // answer, and the filter left as it was, so a repeat changes nothing downstream.
+        if (stats.in > 0 && raw.source_stamp_ns() == state.source_stamp_ns()) {
+          ++stats.repeats;
+          publisher->Publish(state);
+          return;
+        }
         if (stats.in == 0) epoch_ns = raw.source_stamp_ns();
         ++stats.in;
         FlowMeasurement m;
@@ -130,6 +138,7 @@ int Run(const rt::NodeConfig<flowindi::config::EstimatorConfig>& cfg,
   }
   std::lock_guard<std::mutex> lock(mutex);
   node.log().Info("stopped", {{"flow_raw_in", stats.in},
+                              {"repeated_frames", stats.repeats},
                               {"valid_out", stats.valid_out},
                               {"invalid_out", stats.invalid_out},
                               {"rejected", estimator.estimate().rejected_count}});

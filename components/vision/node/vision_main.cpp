@@ -3,10 +3,12 @@
 // flow/raw per camera frame (the first and the invalid ones included, flagged), stamped with
 // the frame's stamp (DESIGN.md §7 lockstep).
 //
-// Frames are processed inside the subscription callback, on the loaned sample (valid only
-// there); the pipeline copies the pixels into its pyramid. The IMU arrives on another DDS
-// thread: samples go into a locked history, and a frame waits up to derotation.imu_wait_s for
-// the IMU sample that covers its stamp before it is derotated with what there is.
+// A frame is processed inside its subscription callback, on the loaned sample (valid only
+// there), when the IMU already covers its stamp; the pipeline copies the pixels into its
+// pyramid. The IMU arrives on another DDS reader: samples go into a locked history. A frame
+// whose IMU has not come yet is copied and measured by the IMU callback that brings it, or, at
+// derotation.imu_wait_s, by a deadline thread with what there is. No DDS callback ever waits:
+// the awaited sample may be queued behind the frame on the same receive thread.
 #include <sched.h>
 
 #include <chrono>
@@ -14,6 +16,8 @@
 #include <cstdint>
 #include <mutex>
 #include <string>
+#include <thread>
+#include <vector>
 
 #include <opencv2/core/utility.hpp>
 
@@ -52,6 +56,7 @@ struct Stats {
   std::uint64_t by_status[flowindi::estimator::kFlowStatusCount] = {};
   std::uint64_t derotated = 0;
   std::uint64_t imu_missing = 0;  // derotation wanted but the IMU did not cover the interval
+  std::uint64_t repeats = 0;      // the frame measured last, answered again
   double processing_s_sum = 0.0;
   double processing_s_max = 0.0;
   FlowStatus last_status = FlowStatus::kFirstFrame;
@@ -73,10 +78,10 @@ vision::GrayImageView ViewOf(const msg::Image& image) {
   return view;
 }
 
-void Fill(const vision::FlowFrameResult& r, const msg::Image& image, std::uint64_t sequence,
+void Fill(const vision::FlowFrameResult& r, std::int64_t stamp_ns, std::uint64_t sequence,
           double processing_s, msg::FlowRaw* out) {
-  out->stamp_ns(image.stamp_ns());
-  out->source_stamp_ns(image.stamp_ns());
+  out->stamp_ns(stamp_ns);
+  out->source_stamp_ns(stamp_ns);
   out->sequence_number(sequence);
   for (int i = 0; i < 3; ++i) out->flow_radps()[static_cast<std::size_t>(i)] = r.flow_radps(i);
   out->derotation_radps()[0] = r.derotation_radps(0);
@@ -99,7 +104,6 @@ int Run(const rt::NodeConfig<flowindi::config::VisionConfig>& cfg,
   pipeline.Reserve(240, 240);  // the usual size; another one is sized on its first frame
 
   std::mutex imu_mutex;
-  std::condition_variable imu_arrived;
   vision::ImuHistory imu(settings.imu_history);
 
   std::mutex stats_mutex;
@@ -110,6 +114,90 @@ int Run(const rt::NodeConfig<flowindi::config::VisionConfig>& cfg,
   msg::FlowRaw out;
 
   auto publisher = node.Advertise<msg::FlowRawPubSubType>(rt::topic::kFlowRaw);
+
+  // In lockstep the IMU sample and its frame come from two writers, and under load the sample
+  // may follow by more than the real-time budget; nothing there waits on the wall clock.
+  const bool on_sim_time = cfg.node.use_sim_time();
+  const auto imu_wait = std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+      std::chrono::duration<double>(on_sim_time ? std::max(settings.imu_wait_s, 0.1)
+                                                : settings.imu_wait_s));
+
+  // A frame is measured once the IMU covers its stamp (within one IMU period: in lockstep the
+  // sample after the frame's stamp comes only after the frame has been answered; the simulator
+  // samples its IMU on every frame's stamp, and there the frame waits for that very sample, so
+  // that it is derotated with the same samples on every run), or at its IMU deadline. A frame
+  // that must wait is copied and left, never waited for in the DDS callback: the IMU sample
+  // may be queued behind it on the same receive thread. Under frame_mutex: the pipeline, the
+  // pending frame and the sequence.
+  std::mutex frame_mutex;
+  std::condition_variable frame_pending;
+  struct PendingFrame {
+    bool waiting = false;
+    std::vector<std::uint8_t> pixels;
+    vision::GrayImageView view;
+    std::int64_t stamp_ns = 0;
+    vision::CameraIntrinsics intrinsics;
+    std::chrono::steady_clock::time_point received, deadline;
+  } pending;
+  pending.pixels.reserve(msg::IMAGE_MAX_BYTES);
+
+  const auto imu_reaches = [&](std::int64_t stamp) {
+    std::lock_guard<std::mutex> lock(imu_mutex);
+    // Without an IMU publishing, frames must not be delayed.
+    if (!params.derotation.enabled || imu.empty()) return true;
+    const std::int64_t reach =
+        on_sim_time ? stamp - imu.mean_period_ns() / 2 : stamp - imu.mean_period_ns();
+    return imu.newest_stamp_ns() >= reach;
+  };
+
+  // Measures one frame and publishes its flow/raw; frame_mutex held.
+  const auto measure = [&](const vision::GrayImageView& view, std::int64_t stamp,
+                           const vision::CameraIntrinsics& intrinsics,
+                           std::chrono::steady_clock::time_point received) {
+    // The same frame again (a simulator repeats frame 0 until it is answered): the same
+    // answer, the pipeline left as it was, so a repeat changes nothing downstream.
+    if (have_previous && stamp == previous_stamp_ns) {
+      if (!publisher->Publish(out)) node.CountFault();
+      std::lock_guard<std::mutex> lock(stats_mutex);
+      ++stats.repeats;
+      return;
+    }
+    vision::FrameMotion motion;
+    bool imu_missing = false;
+    if (params.derotation.enabled && have_previous) {
+      std::lock_guard<std::mutex> lock(imu_mutex);
+      motion = vision::MotionBetween(imu, previous_stamp_ns, stamp, params.derotation);
+      imu_missing = !motion.rotation_known;
+    }
+    // The flow goes out first; the corners for the next frame (FAST on the frames that need a
+    // top-up) are prepared after, off the frame-to-command path.
+    const vision::FlowFrameResult& r = pipeline.Measure(view, stamp, intrinsics, motion);
+    have_previous = true;
+    previous_stamp_ns = stamp;
+    const double processing_s =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - received).count();
+    Fill(r, stamp, sequence++, processing_s, &out);
+    if (!publisher->Publish(out)) node.CountFault();
+    // On a core shared with the estimator and the controller, let them take the flow on before
+    // the detection for the next frame.
+    sched_yield();
+    pipeline.PrepareNextFrame();
+
+    std::lock_guard<std::mutex> lock(stats_mutex);
+    ++stats.frames;
+    stats.valid += r.valid ? 1 : 0;
+    ++stats.by_status[static_cast<std::size_t>(r.status)];
+    stats.derotated += r.derotated ? 1 : 0;
+    stats.imu_missing += imu_missing ? 1 : 0;
+    stats.processing_s_sum += processing_s;
+    stats.processing_s_max = std::max(stats.processing_s_max, processing_s);
+    stats.last_status = r.status;
+  };
+  const auto measure_pending = [&] {
+    pending.waiting = false;
+    measure(pending.view, pending.stamp_ns, pending.intrinsics, pending.received);
+  };
+
   // A deeper reader history than the preset's 8: IMU samples come in bursts of several per
   // frame, and one lost leaves a frame without its rotation.
   rt::QosOverrides imu_qos;
@@ -127,64 +215,51 @@ int Run(const rt::NodeConfig<flowindi::config::VisionConfig>& cfg,
           std::lock_guard<std::mutex> lock(imu_mutex);
           if (!imu.Add(s)) node.CountFault();
         }
-        imu_arrived.notify_all();
+        std::lock_guard<std::mutex> lock(frame_mutex);
+        if (pending.waiting && imu_reaches(pending.stamp_ns)) measure_pending();
       },
       imu_qos);
 
-  // In lockstep the IMU sample and its frame come from two writers, and under load the sample
-  // may follow by more than the real-time budget; nothing there waits on the wall clock.
-  const double imu_wait_s =
-      cfg.node.use_sim_time() ? std::max(settings.imu_wait_s, 0.1) : settings.imu_wait_s;
-  // Image callbacks never run concurrently with each other: the pipeline needs no lock.
   auto image_subscription = node.Subscribe<msg::ImagePubSubType>(
       rt::topic::kCameraBottomImage, [&](const msg::Image& image, const rt::SampleMeta&) {
-        const auto started = std::chrono::steady_clock::now();
-        const std::int64_t stamp = image.stamp_ns();
-        vision::FrameMotion motion;
-        bool imu_missing = false;
-        if (params.derotation.enabled) {
-          std::unique_lock<std::mutex> lock(imu_mutex);
-          // Wait only once an IMU is publishing (without one, frames must not be delayed), and
-          // only until it reaches the frame within one IMU period: in lockstep the sample after
-          // the frame's stamp comes only after the frame has been answered.
-          if (!imu.empty()) {
-            imu_arrived.wait_for(lock, std::chrono::duration<double>(imu_wait_s), [&] {
-              return imu.newest_stamp_ns() >= stamp - imu.mean_period_ns() ||
-                     rt::ShutdownRequested();
-            });
-          }
-          if (have_previous) {
-            motion = vision::MotionBetween(imu, previous_stamp_ns, stamp, params.derotation);
-            imu_missing = !motion.rotation_known;
-          }
-        }
+        const auto received = std::chrono::steady_clock::now();
         const vision::CameraIntrinsics intrinsics{image.fx_px(), image.fy_px(), image.cx_px(),
                                                   image.cy_px()};
-        // The flow goes out first; the corners for the next frame (FAST on the frames that
-        // need a top-up) are prepared after, off the frame-to-command path.
-        const vision::FlowFrameResult& r =
-            pipeline.Measure(ViewOf(image), stamp, intrinsics, motion);
-        have_previous = true;
-        previous_stamp_ns = stamp;
-        const double processing_s =
-            std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
-        Fill(r, image, sequence++, processing_s, &out);
-        if (!publisher->Publish(out)) node.CountFault();
-        // On a core shared with the estimator and the controller, let them take the flow on
-        // before the detection for the next frame.
-        sched_yield();
-        pipeline.PrepareNextFrame();
-
-        std::lock_guard<std::mutex> lock(stats_mutex);
-        ++stats.frames;
-        stats.valid += r.valid ? 1 : 0;
-        ++stats.by_status[static_cast<std::size_t>(r.status)];
-        stats.derotated += r.derotated ? 1 : 0;
-        stats.imu_missing += imu_missing ? 1 : 0;
-        stats.processing_s_sum += processing_s;
-        stats.processing_s_max = std::max(stats.processing_s_max, processing_s);
-        stats.last_status = r.status;
+        std::lock_guard<std::mutex> lock(frame_mutex);
+        // A frame still waiting when the next one comes gets no more IMU in time.
+        if (pending.waiting) measure_pending();
+        const vision::GrayImageView view = ViewOf(image);
+        if (imu_reaches(image.stamp_ns()) || view.data == nullptr) {
+          measure(view, image.stamp_ns(), intrinsics, received);
+          return;
+        }
+        // The loaned sample is valid only in here: keep a copy of the pixels.
+        const std::size_t bytes =
+            static_cast<std::size_t>(view.step) * static_cast<std::size_t>(view.height);
+        pending.pixels.assign(view.data, view.data + bytes);
+        pending.view = view;
+        pending.view.data = pending.pixels.data();
+        pending.stamp_ns = image.stamp_ns();
+        pending.intrinsics = intrinsics;
+        pending.received = received;
+        pending.deadline = received + imu_wait;
+        pending.waiting = true;
+        frame_pending.notify_one();
       });
+
+  // Measures a pending frame at its deadline if its IMU has not come by then.
+  std::thread deadline_thread([&] {
+    std::unique_lock<std::mutex> lock(frame_mutex);
+    while (!rt::ShutdownRequested()) {
+      if (!pending.waiting) {
+        frame_pending.wait_for(lock, std::chrono::milliseconds(100));
+      } else if (std::chrono::steady_clock::now() >= pending.deadline) {
+        measure_pending();
+      } else {
+        frame_pending.wait_until(lock, pending.deadline);
+      }
+    }
+  });
 
   node.log().Info("started",
                   {{"target_corners", params.detection.target_corners},
@@ -227,11 +302,14 @@ int Run(const rt::NodeConfig<flowindi::config::VisionConfig>& cfg,
       reported_imu_missing = stats.imu_missing;
     }
   }
+  frame_pending.notify_all();
+  deadline_thread.join();
   std::lock_guard<std::mutex> lock(stats_mutex);
   node.log().Info("stopped", {{"frames", stats.frames},
                               {"valid", stats.valid},
                               {"derotated", stats.derotated},
                               {"imu_missing", stats.imu_missing},
+                              {"repeated_frames", stats.repeats},
                               {"opencv_errors", pipeline.internal_errors()}});
   return rt::kExitOk;
 }
