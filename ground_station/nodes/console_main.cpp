@@ -38,6 +38,10 @@ namespace rt = flowindi::runtime;
 namespace gs = flowindi::ground_station;
 namespace msgs = flowindi_msgs::msg;
 
+// Setpoints a console on simulation time keeps for controllers that match late; the
+// controller's reader keeps as many (controller_node.cpp).
+constexpr std::uint32_t kScheduledSetpointHistory = 16;
+
 std::int64_t UnixNowNs() {
   return std::chrono::duration_cast<std::chrono::nanoseconds>(
              std::chrono::system_clock::now().time_since_epoch())
@@ -58,8 +62,13 @@ std::string FromChars(const std::array<char, N>& chars) {
 // wall-clock time so consoles on different hosts compare; a tie goes to the larger source id.
 class SetpointLink final : public gs::SetpointSink {
  public:
-  SetpointLink(rt::Node* node, std::string source, gs::ConsoleStatus* status)
-      : node_(node), source_(std::move(source)), status_(status) {}
+  // history_depth: setpoints a controller that matches late still receives (1: the current
+  // one; a console scheduling in simulation time keeps every setpoint it sent ahead).
+  SetpointLink(rt::Node* node, std::string source, gs::ConsoleStatus* status,
+               std::uint32_t history_depth)
+      : node_(node), source_(std::move(source)), status_(status) {
+    qos_.history_depth = static_cast<std::int32_t>(history_depth);
+  }
 
   // Console thread only. The lock is not held while writing: Fast DDS delivers to this
   // process's own reader synchronously, inside write().
@@ -68,14 +77,21 @@ class SetpointLink final : public gs::SetpointSink {
     {
       std::lock_guard<std::mutex> lock(mutex_);
       if (!publisher_) {
-        publisher_ = node_->Advertise<msgs::SetpointPubSubType>(rt::topic::kControlSetpoint);
+        publisher_ = node_->Advertise<msgs::SetpointPubSubType>(rt::topic::kControlSetpoint, qos_);
         const auto guid = publisher_->writer()->guid();
         std::memcpy(own_guid_, guid.guidPrefix.value, 12);
         std::memcpy(own_guid_ + 12, guid.entityId.value, 4);
         has_publisher_ = true;
       }
-      last_stamp_ns_ = std::max(UnixNowNs(), last_stamp_ns_ + 1);
-      setpoint.stamp_ns(last_stamp_ns_);
+      if (request.at_stamp_ns) {
+        // Scheduled in simulation time: the stamp is when it takes effect.
+        setpoint.stamp_ns(*request.at_stamp_ns);
+        setpoint.timing(msgs::SETPOINT_TIMING_AT_STAMP);
+      } else {
+        last_stamp_ns_ = std::max(UnixNowNs(), last_stamp_ns_ + 1);
+        setpoint.stamp_ns(last_stamp_ns_);
+        setpoint.timing(msgs::SETPOINT_TIMING_ON_ARRIVAL);
+      }
       withdraw_ = false;
     }
     setpoint.sequence_number(sequence_++);
@@ -144,6 +160,7 @@ class SetpointLink final : public gs::SetpointSink {
   rt::Node* node_;
   std::string source_;
   gs::ConsoleStatus* status_;
+  rt::QosOverrides qos_;
   std::unique_ptr<rt::Publisher<msgs::SetpointPubSubType>> publisher_;  // console thread
   std::uint64_t sequence_ = 0;                                          // console thread
   std::mutex mutex_;  // guards what the DDS thread reads and writes below
@@ -375,6 +392,7 @@ int main(int argc, char** argv) {
   bool no_status_line = false;
   std::string console_id_cli;
   double deliver_timeout_s = 5.0;
+  double schedule_lead_s = 0.5;
   app.cli().add_option("--script", script_path, "Run the commands of this file, then exit");
   app.cli().add_option("-e,--execute", execute,
                        "Run this command (repeatable, in order), then exit");
@@ -386,6 +404,11 @@ int main(int argc, char** argv) {
                   "Scripted: seconds to wait at the end until matched controllers acknowledged "
                   "the last setpoint (default 5)")
       ->check(CLI::Range(0.0, 600.0));
+  app.cli()
+      .add_option("--schedule-lead", schedule_lead_s,
+                  "With --sim-time: simulated seconds ahead of its time that 'at t CMD' is sent "
+                  "(default 0.5); the controller holds it until the frame at t")
+      ->check(CLI::Range(0.0, 60.0));
   return app.Run(argc, argv, [&] {
     auto cfg = rt::LoadNodeConfig<flowindi::config::GroundStationConfig>(app, "ground_station");
     flowindi::config::ConsoleConfig console = cfg.config.console();
@@ -411,7 +434,10 @@ int main(int argc, char** argv) {
 
     rt::Node node("console", cfg.node);
     gs::ConsoleStatus status(console.link_timeout_s());
-    SetpointLink link(&node, source, &status);
+    // Scheduled setpoints go out ahead, several at once: a controller matching after them
+    // must still get them all, in order.
+    SetpointLink link(&node, source, &status,
+                      cfg.node.use_sim_time() ? kScheduledSetpointHistory : 1);
     const auto now = [] { return rt::MonotonicClock().NowNs(); };
     auto telemetry = node.Subscribe<msgs::TelemetryPubSubType>(
         rt::topic::kControlTelemetry, [&](const msgs::Telemetry& t, const rt::SampleMeta&) {
@@ -472,6 +498,13 @@ int main(int argc, char** argv) {
       }
       return true;
     };
+    // `at` counts simulation time with --sim-time (and schedules), else time since start.
+    const std::int64_t started_ns = now();
+    env.run_clock_ns = [&]() -> std::int64_t {
+      return cfg.node.use_sim_time() ? sleep_now() : now() - started_ns;
+    };
+    env.schedule_at_stamp = cfg.node.use_sim_time();
+    env.schedule_lead_s = schedule_lead_s;
     gs::ConsoleSession session(limits, &status, &link, env, &std::cout, &std::cerr);
     node.SetHealth(rt::HealthState::kOk, scripted ? "scripted" : "interactive");
 

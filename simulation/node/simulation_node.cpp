@@ -7,6 +7,7 @@
 // simulation follows the wall clock and applies commands as they arrive.
 #include <algorithm>
 #include <array>
+#include <atomic>
 #include <chrono>
 #include <condition_variable>
 #include <cstdio>
@@ -30,6 +31,7 @@
 #include "flowindi_msgs/msg/FlowStatePubSubTypes.h"
 #include "flowindi_msgs/msg/ImagePubSubTypes.h"
 #include "flowindi_msgs/msg/ImuPubSubTypes.h"
+#include "flowindi_msgs/msg/SetpointPubSubTypes.h"
 #include "flowindi_msgs/msg/TruthPubSubTypes.h"
 #include "flowindi_msgs/msg/VehicleStatusPubSubTypes.h"
 #include "scenario.h"
@@ -99,6 +101,11 @@ class SimulationNode {
     command_sub_ = node_.Subscribe<msg::CommandPubSubType>(
         rt::topic::kControlCommand,
         [this](const msg::Command& c, const rt::SampleMeta&) { OnCommand(c); });
+    if (lockstep_ && config.timing().wait_for_setpoint()) {
+      setpoint_sub_ = node_.Subscribe<msg::SetpointPubSubType>(
+          rt::topic::kControlSetpoint,
+          [this](const msg::Setpoint&, const rt::SampleMeta&) { setpoint_seen_.store(true); });
+    }
     frame_id_.fill('\0');
     std::memcpy(frame_id_.data(), config.camera().frame_id().data(),
                 std::min<std::size_t>(config.camera().frame_id().size(), 15));
@@ -183,7 +190,8 @@ class SimulationNode {
     const bool camera_reader = image_pub_ != nullptr && image_pub_->matched_readers() > 0 &&
                                imu_pub_->matched_readers() > 0;
     const bool flow_reader = flow_pub_ != nullptr && flow_pub_->matched_readers() > 0;
-    return command_writer && (camera_reader || flow_reader);
+    const bool setpoint = setpoint_sub_ == nullptr || setpoint_seen_.load();
+    return command_writer && (camera_reader || flow_reader) && setpoint;
   }
 
   // Endpoints matched with ours, over all our publishers and the command subscription.
@@ -246,10 +254,13 @@ class SimulationNode {
     }
     if (rt::ShutdownRequested()) return {rt::kExitOk, "interrupted"};
     if (!answered) {
-      return {rt::kExitFailure, "lockstep: no command answered frame 0 within " +
-                                    std::to_string(timing.lockstep_start_timeout_s()) +
-                                    " s (command writers matched: " +
-                                    std::to_string(command_sub_->matched_writers()) + ")"};
+      const bool no_setpoint = setpoint_sub_ != nullptr && !setpoint_seen_.load();
+      return {rt::kExitFailure,
+              "lockstep: no command answered frame 0 within " +
+                  std::to_string(timing.lockstep_start_timeout_s()) +
+                  " s (command writers matched: " +
+                  std::to_string(command_sub_->matched_writers()) + ")" +
+                  (no_setpoint ? "; no control/setpoint arrived (timing.wait_for_setpoint)" : "")};
     }
     node_.log().Info("lockstep_started", {{"frame_zero_repeats", frame_zero_repeats_}});
     node_.SetHealth(rt::HealthState::kOk, "lockstep running");
@@ -563,6 +574,9 @@ class SimulationNode {
   std::unique_ptr<rt::Publisher<msg::ClockPubSubType>> clock_pub_;
   std::unique_ptr<rt::Publisher<msg::FlowStatePubSubType>> flow_pub_;
   std::unique_ptr<rt::Subscription<msg::CommandPubSubType>> command_sub_;
+  // timing.wait_for_setpoint: frame 0 waits until one arrived.
+  std::unique_ptr<rt::Subscription<msg::SetpointPubSubType>> setpoint_sub_;
+  std::atomic<bool> setpoint_seen_{false};
 };
 
 // --scenario NAME: a scenario staged with the project (share/flowindi/config/scenarios/).
@@ -593,6 +607,7 @@ int main(int argc, char** argv) {
   bool real_time = false;
   bool ideal_flow = false;
   std::optional<std::uint32_t> wait_for_truth_readers;
+  bool wait_for_setpoint = false;
   app.cli()
       .add_option("--scenario", scenario_name,
                   "A scenario by name (a file of share/flowindi/config/scenarios/) or a path; "
@@ -611,6 +626,9 @@ int main(int argc, char** argv) {
       .add_option("--wait-for-truth-readers", wait_for_truth_readers,
                   "Lockstep: frame 0 waits for this many sim/truth readers (e.g. a recorder)")
       ->check(CLI::Range(0u, 100u));
+  app.cli().add_flag("--wait-for-setpoint", wait_for_setpoint,
+                     "Lockstep: frame 0 waits for a control/setpoint (a scripted mission's first "
+                     "command); --wait-for-setpoint=false does not");
   return app.Run(argc, argv, [&] {
     const std::string path =
         !app.config_path().empty()
@@ -632,6 +650,7 @@ int main(int argc, char** argv) {
     if (wait_for_truth_readers) {
       config.mutable_timing()->set_wait_for_truth_readers(*wait_for_truth_readers);
     }
+    if (wait_for_setpoint) config.mutable_timing()->set_wait_for_setpoint(true);
     sim::SimulatorParams params;
     try {
       params = sim::ToSimulatorParams(config, sim::DirectoryOf(path));

@@ -4,13 +4,17 @@
 //
 // Lockstep (DESIGN.md §7): every flow state gets exactly one command, stamped with its stamp and
 // source stamp, whatever the mode or the validity of the input, so a simulator waiting for the
-// command of frame k never stalls on the controller.
+// command of frame k never stalls on the controller. A setpoint scheduled in simulation time
+// (SETPOINT_TIMING_AT_STAMP) waits for the first flow state stamped at or after it, so that a
+// scripted mission changes mode on the same frame on every run, however late it was sent.
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <limits>
 #include <mutex>
 #include <string>
+#include <vector>
 
 #include "controller_config.h"
 #include "controller_messages.h"
@@ -36,6 +40,39 @@ struct Events {
   std::uint64_t rejected_setpoints_logged = 0;
   fc::SetpointResult last_rejection = fc::SetpointResult::kAccepted;
   std::uint32_t low_height_shutdowns = 0;
+  std::uint64_t scheduled_setpoints = 0;  // taken at their stamp
+  std::uint64_t late_setpoints = 0;       // scheduled, but arrived after their frame
+  std::uint64_t late_setpoints_logged = 0;
+  double last_late_by_s = 0.0;
+};
+
+// Setpoints scheduled in simulation time, waiting for their frame, in stamp order (equal
+// stamps in arrival order).
+class SetpointSchedule {
+ public:
+  static constexpr std::size_t kCapacity = 64;
+  SetpointSchedule() { pending_.reserve(kCapacity); }
+  bool full() const { return pending_.size() >= kCapacity; }
+  void Add(std::int64_t stamp_ns, const fc::SetpointInput& setpoint) {
+    const auto at = std::upper_bound(
+        pending_.begin(), pending_.end(), stamp_ns,
+        [](std::int64_t stamp, const Entry& entry) { return stamp < entry.stamp_ns; });
+    pending_.insert(at, Entry{stamp_ns, setpoint});
+  }
+  // Calls apply for each setpoint due at stamp_ns, oldest first, and forgets it.
+  template <class Apply>
+  void TakeDue(std::int64_t stamp_ns, Apply&& apply) {
+    std::size_t due = 0;
+    while (due < pending_.size() && pending_[due].stamp_ns <= stamp_ns) apply(pending_[due++].setpoint);
+    pending_.erase(pending_.begin(), pending_.begin() + static_cast<std::ptrdiff_t>(due));
+  }
+
+ private:
+  struct Entry {
+    std::int64_t stamp_ns;
+    fc::SetpointInput setpoint;
+  };
+  std::vector<Entry> pending_;
 };
 
 std::string Hex(std::uint32_t value) {
@@ -56,20 +93,59 @@ int RunController(const flowindi::config::NodeOptions& options,
   auto command_pub = node.Advertise<msg::CommandPubSubType>(rt::topic::kControlCommand);
   auto telemetry_pub = node.Advertise<msg::TelemetryPubSubType>(rt::topic::kControlTelemetry);
 
+  // On simulation time a vehicle/status is applied to the first flow state stamped after it:
+  // the simulator sends frame k's status after its image, so it may reach this node before
+  // or after the flow state of frame k, but always before that of frame k + 1. On the vehicle's
+  // clock it applies on arrival.
+  const bool on_sim_time = options.use_sim_time();
+  std::vector<std::pair<std::int64_t, fc::StatusInput>> statuses;  // under the mutex
+  constexpr std::size_t kStatusQueue = 64;
+  statuses.reserve(kStatusQueue);
   auto status_sub = node.Subscribe<msg::VehicleStatusPubSubType>(
       rt::topic::kVehicleStatus, [&](const msg::VehicleStatus& status, const rt::SampleMeta&) {
         std::lock_guard<std::mutex> lock(mutex);
-        controller.HandleStatus(fc::StatusFromMessage(status));
-        events.mode = controller.mode();
+        if (!on_sim_time) {
+          controller.HandleStatus(fc::StatusFromMessage(status));
+          events.mode = controller.mode();
+          return;
+        }
+        // No flow states (the estimator down): the statuses go in, in order, as they come.
+        if (statuses.size() >= kStatusQueue) {
+          for (const auto& queued : statuses) controller.HandleStatus(queued.second);
+          statuses.clear();
+          events.mode = controller.mode();
+        }
+        statuses.emplace_back(status.stamp_ns(), fc::StatusFromMessage(status));
       });
+  // Under the mutex.
+  SetpointSchedule schedule;
+  std::int64_t last_flow_stamp_ns = std::numeric_limits<std::int64_t>::min();
+  const auto apply_setpoint = [&](const fc::SetpointInput& setpoint) {
+    const fc::SetpointResult result = controller.HandleSetpoint(setpoint);
+    if (result != fc::SetpointResult::kAccepted) events.last_rejection = result;
+    events.mode = controller.mode();
+  };
+  // A console scheduling in simulation time sends several setpoints ahead, at once; a reader
+  // history of one could lose all but the last (a late match gets a writer's whole history).
+  rt::QosOverrides setpoint_qos;
+  setpoint_qos.history_depth = 16;
   auto setpoint_sub = node.Subscribe<msg::SetpointPubSubType>(
       rt::topic::kControlSetpoint, [&](const msg::Setpoint& setpoint, const rt::SampleMeta&) {
         std::lock_guard<std::mutex> lock(mutex);
-        const fc::SetpointResult result =
-            controller.HandleSetpoint(fc::SetpointFromMessage(setpoint));
-        if (result != fc::SetpointResult::kAccepted) events.last_rejection = result;
-        events.mode = controller.mode();
-      });
+        const fc::SetpointInput input = fc::SetpointFromMessage(setpoint);
+        if (on_sim_time && setpoint.timing() == msg::SETPOINT_TIMING_AT_STAMP) {
+          if (setpoint.stamp_ns() > last_flow_stamp_ns && !schedule.full()) {
+            schedule.Add(setpoint.stamp_ns(), input);
+            ++events.scheduled_setpoints;
+            return;
+          }
+          ++events.late_setpoints;
+          events.last_late_by_s =
+              1e-9 * static_cast<double>(last_flow_stamp_ns - setpoint.stamp_ns());
+        }
+        apply_setpoint(input);
+      },
+      setpoint_qos);
   auto flow_sub = node.Subscribe<msg::FlowStatePubSubType>(
       rt::topic::kFlowState, [&](const msg::FlowState& flow, const rt::SampleMeta&) {
         // The input's age is checked against this node's clock only once it runs (sim time
@@ -77,6 +153,15 @@ int RunController(const flowindi::config::NodeOptions& options,
         const double now_s =
             node.clock().Started() ? node.clock().NowS() : std::numeric_limits<double>::quiet_NaN();
         std::lock_guard<std::mutex> lock(mutex);
+        std::size_t applied = 0;
+        for (const auto& [stamp, status] : statuses) {
+          if (stamp >= flow.stamp_ns()) break;
+          controller.HandleStatus(status);
+          ++applied;
+        }
+        statuses.erase(statuses.begin(), statuses.begin() + static_cast<std::ptrdiff_t>(applied));
+        schedule.TakeDue(flow.stamp_ns(), apply_setpoint);
+        last_flow_stamp_ns = std::max(last_flow_stamp_ns, flow.stamp_ns());
         const fc::StepOutput& out = controller.Step(fc::FlowInputFromMessage(flow), now_s);
         fc::CommandToMessage(out.command, &command_message);
         fc::TelemetryToMessage(out, &telemetry_message);
@@ -107,6 +192,14 @@ int RunController(const flowindi::config::NodeOptions& options,
       counters = controller.counters();
       events.logged_mode = events.mode;
       events.rejected_setpoints_logged = counters.rejected_setpoints;
+      events.late_setpoints_logged = events.late_setpoints;
+    }
+    if (snapshot.late_setpoints != snapshot.late_setpoints_logged) {
+      node.log().Warn("setpoint_late",
+                      {{"detail", "a setpoint scheduled in simulation time arrived after its "
+                                  "frame and was applied at once: this run is not reproducible"},
+                       {"late_by_s", snapshot.last_late_by_s},
+                       {"late_total", snapshot.late_setpoints}});
     }
     if (snapshot.mode != snapshot.logged_mode) {
       node.log().Info("mode_change", {{"from", fc::ModeName(snapshot.logged_mode)},
@@ -139,6 +232,11 @@ int RunController(const flowindi::config::NodeOptions& options,
     }
   }
   node.SetHealth(rt::HealthState::kStopping, "stopping");
+  Events last;
+  {
+    std::lock_guard<std::mutex> lock(mutex);
+    last = events;
+  }
   const fc::ControllerCounters counters = controller.counters();
   node.log().Info("stopped", {{"steps", counters.steps},
                               {"held_commands", counters.held_commands},
@@ -146,6 +244,8 @@ int RunController(const flowindi::config::NodeOptions& options,
                               {"stale_inputs", counters.stale_inputs},
                               {"invalid_inputs", counters.invalid_inputs},
                               {"rejected_setpoints", counters.rejected_setpoints},
+                              {"scheduled_setpoints", last.scheduled_setpoints},
+                              {"late_setpoints", last.late_setpoints},
                               {"identification_updates", counters.identification_updates}});
   return rt::kExitOk;
 }

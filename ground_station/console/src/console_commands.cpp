@@ -12,9 +12,9 @@ namespace {
 constexpr std::array<std::string_view, 7> kModeNames = {"idle",      "hover",    "track",   "land",
                                                         "touchdown", "disarmed", "failsafe"};
 
-constexpr std::array<std::string_view, 14> kCommandWords = {
-    "arm",   "disarm", "hover", "land",  "track", "set",  "abort",
-    "reset", "status", "wait",  "sleep", "help",  "quit", "exit"};
+constexpr std::array<std::string_view, 15> kCommandWords = {
+    "arm",   "disarm", "hover", "land", "track", "set",  "abort", "reset",
+    "status", "wait",  "sleep", "at",   "help",  "quit", "exit"};
 
 struct HelpEntry {
   std::string_view name;
@@ -41,6 +41,10 @@ constexpr HelpEntry kHelp[] = {
      "setpoint (the "
      "controller reports this console's last setpoint), healthy <node>"},
     {"sleep", "sleep <s>", "pause a script for s seconds (of simulated time with --sim-time)"},
+    {"at", "at <t> <setpoint command>",
+     "send a setpoint command (arm, land, track...) at t s: of simulated time with --sim-time, "
+     "sent ahead and applied by the controller on the frame at t, the same on every run; else "
+     "t s after the console started"},
     {"help", "help [command]", "this help, or the detail of one command"},
     {"quit", "quit", "leave the console (also: exit, Ctrl-D)"},
 };
@@ -352,6 +356,32 @@ ParseResult ParseCommand(std::string_view line, const ConsoleLimits& limits) {
     return Ok(command);
   }
   if (name == "wait") return ParseWait(words, limits);
+  if (name == "at") {
+    if (args < 2) return Fail("at: give a time and a setpoint command, e.g. 'at 0.5 arm'");
+    const std::optional<double> t = Number(words[1], "at: time", &error);
+    if (!t) return Fail(error);
+    if (*t < 0.0 || *t > 86400.0) return Fail("at: " + Format(*t) + " s is outside [0, 86400]");
+    const std::string_view rest = line.substr(static_cast<std::size_t>(words[2].data() - line.data()));
+    ParseResult inner = ParseCommand(rest, limits);
+    if (!inner.command) return Fail("at: " + inner.error);
+    switch (inner.command->kind) {
+      case CommandKind::kArm:
+      case CommandKind::kDisarm:
+      case CommandKind::kHover:
+      case CommandKind::kLand:
+      case CommandKind::kTrack:
+      case CommandKind::kSet:
+      case CommandKind::kAbort:
+      case CommandKind::kReset: break;
+      default:
+        return Fail("at: '" + std::string(words[2]) +
+                    "' sends no setpoint; at takes arm, disarm, hover, land, track, set, abort or "
+                    "reset");
+    }
+    if (inner.command->at_s) return Fail("at: one time per command");
+    inner.command->at_s = *t;
+    return inner;
+  }
   return Fail("unknown command '" + std::string(name) + "' (type 'help' for the list)");
 }
 
@@ -410,7 +440,7 @@ std::string HelpText(std::string_view topic) {
   return {};
 }
 
-const std::array<std::string_view, 14>& CommandWords() {
+const std::array<std::string_view, 15>& CommandWords() {
   return kCommandWords;
 }
 

@@ -1,5 +1,7 @@
 #include "flowindi/ground_station/console_session.h"
 
+#include <algorithm>
+#include <cmath>
 #include <cstdio>
 
 namespace flowindi::ground_station {
@@ -48,8 +50,20 @@ LineOutcome ConsoleSession::Execute(std::string_view line, std::string_view wher
     case CommandKind::kWait: return Wait(command, where);
     default: break;
   }
-  const std::optional<SetpointRequest> request = ToSetpoint(command, status_->CurrentSetpoint());
+  std::optional<std::int64_t> at_stamp_ns;
+  if (command.at_s) {
+    if (!env_.run_clock_ns) {
+      *err_ << where << "at: this console has no run clock (nothing sent)" << std::endl;
+      return LineOutcome::kError;
+    }
+    if (!WaitUntilDue(*command.at_s, where, &at_stamp_ns)) {
+      *err_ << where << "at: interrupted (nothing sent)" << std::endl;
+      return LineOutcome::kError;
+    }
+  }
+  std::optional<SetpointRequest> request = ToSetpoint(command, status_->CurrentSetpoint());
   if (!request) return LineOutcome::kOk;
+  request->at_stamp_ns = at_stamp_ns;
   // `set` changes one component of whatever is in force: check the whole vector again.
   const std::string error = CheckSetpoint(request->flow_radps, limits_);
   if (!error.empty()) {
@@ -63,8 +77,37 @@ LineOutcome ConsoleSession::Execute(std::string_view line, std::string_view wher
   ++sent_;
   status_->OnSent(request->flow_radps);
   *out_ << "sent " << ModeRequestName(request->mode_request)
-        << " theta* = " << Vec(request->flow_radps) << " rad/s" << std::endl;
+        << " theta* = " << Vec(request->flow_radps) << " rad/s";
+  if (at_stamp_ns) {
+    char at[48];
+    std::snprintf(at, sizeof(at), ", to take effect at t = %.3f s", *command.at_s);
+    *out_ << at;
+  }
+  *out_ << std::endl;
   return LineOutcome::kOk;
+}
+
+bool ConsoleSession::WaitUntilDue(double at_s, std::string_view where,
+                                  std::optional<std::int64_t>* at_stamp_ns) {
+  const auto at_ns = static_cast<std::int64_t>(std::llround(at_s * 1e9));
+  const std::int64_t send_ns =
+      env_.schedule_at_stamp
+          ? at_ns - static_cast<std::int64_t>(std::llround(env_.schedule_lead_s * 1e9))
+          : at_ns;
+  // The clock may stand still (a simulation not yet started): sleep in slices and look again.
+  for (std::int64_t now = env_.run_clock_ns(); now < send_ns; now = env_.run_clock_ns()) {
+    if (!env_.sleep(std::min(0.05, static_cast<double>(send_ns - now) * 1e-9))) return false;
+  }
+  if (!env_.schedule_at_stamp) return true;
+  const std::int64_t now = env_.run_clock_ns();
+  if (now >= at_ns) {
+    char late[96];
+    std::snprintf(late, sizeof(late), "at %.3f: already at t = %.3f s, the setpoint applies late",
+                  at_s, static_cast<double>(now) * 1e-9);
+    *err_ << where << late << std::endl;
+  }
+  *at_stamp_ns = at_ns;
+  return true;
 }
 
 LineOutcome ConsoleSession::Wait(const ConsoleCommand& command, std::string_view where) {

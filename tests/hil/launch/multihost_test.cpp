@@ -441,7 +441,10 @@ class MultiHost : public ::testing::Test {
                                      "--netns",
                                      "ground_station=" + Host("gs"),
                                      "--set",
-                                     "mission=" + mission_};
+                                     "mission=" + mission_,
+                                     // the mission waits for the link before its first setpoint
+                                     "--set",
+                                     "wait_for_setpoint=false"};
     args.insert(args.end(), extra.begin(), extra.end());
     auto run = RunCommand(Binary("flowindi_launch"), args, kLaunchTimeoutS);
     std::ofstream(dir_.path() + "/launch.log") << run.out << run.err;

@@ -103,11 +103,17 @@ class Bus {
 
   void PublishFlow(const msg::FlowState& flow) { flow_->Publish(flow); }
 
-  void PublishSetpoint(const Eigen::Vector3d& theta, std::uint8_t request) {
+  // at_stamp_ns >= 0: scheduled, to take effect at that simulation time (SETPOINT_TIMING_AT_STAMP).
+  void PublishSetpoint(const Eigen::Vector3d& theta, std::uint8_t request,
+                       std::int64_t at_stamp_ns = -1) {
     msg::Setpoint setpoint;
     setpoint.sequence_number(++setpoint_sequence_);
     setpoint.flow_radps({theta.x(), theta.y(), theta.z()});
     setpoint.mode_request(request);
+    if (at_stamp_ns >= 0) {
+      setpoint.stamp_ns(at_stamp_ns);
+      setpoint.timing(msg::SETPOINT_TIMING_AT_STAMP);
+    }
     setpoint_->Publish(setpoint);
     setpoint_->WaitForAcknowledgments(5.0);
   }
@@ -197,7 +203,15 @@ class ControllerNode : public ::testing::Test {
     spec.args = {"--config",         config_path_,  "--vehicle",
                  options_.vehicle(), "--domain",    std::to_string(options_.domain_id()),
                  "--sim-time",       "--log-level", "warn"};
-    controller_ = std::make_unique<rt::Subprocess>(spec);
+    controller_ = std::make_unique<rt::Subprocess>(spec, [this](const std::string& line, bool) {
+      std::lock_guard<std::mutex> lock(output_mutex_);
+      output_ += line + "\n";
+    });
+  }
+
+  std::string Output() {
+    std::lock_guard<std::mutex> lock(output_mutex_);
+    return output_;
   }
 
   // Round trips in idle until commands come back, so both directions are matched.
@@ -226,6 +240,8 @@ class ControllerNode : public ::testing::Test {
   flowindi::testing::TempDir dir_{"controller_node"};
   flowindi::config::NodeOptions options_ = flowindi::testing::TestNodeOptions("ctrl_node");
   std::string config_path_;
+  std::mutex output_mutex_;
+  std::string output_;  // the controller's output lines
   std::unique_ptr<rt::Subprocess> controller_;
 };
 
@@ -455,6 +471,42 @@ TEST_F(ControllerNode, AControllerThatStartsLateReceivesTheCurrentSetpoint) {
   EXPECT_EQ(c.armed(), 1);
   EXPECT_EQ(c.mode(), msg::CONTROLLER_MODE_IDLE);
   StopController();
+}
+
+TEST_F(ControllerNode, AScheduledSetpointTakesEffectOnTheFrameAtItsStamp) {
+  // GIVEN a controller on simulation time, idle, at t = 50 ms
+  StartController(kPaperControllerConfig);
+  Bus bus(options_);
+  std::int64_t t = WarmUp(bus, 0);
+  // WHEN arm and land are scheduled for 200 and 300 ms, sent at once
+  bus.PublishSetpoint(Eigen::Vector3d::Zero(), msg::MODE_REQUEST_ARM, 200'000'000);
+  bus.PublishSetpoint(Eigen::Vector3d(0.0, 0.0, -0.1), msg::MODE_REQUEST_LAND, 300'000'000);
+  // THEN each applies to the first flow state stamped at or after its stamp, not before
+  std::vector<std::pair<std::int64_t, msg::Command>> commands;
+  while (t < 400'000'000) {
+    t += 10'000'000;
+    bus.PublishClock(t);
+    commands.emplace_back(
+        t, bus.Exchange(FlowMessage(t, Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero(), true)));
+  }
+  for (const auto& [stamp, c] : commands) {
+    EXPECT_EQ(c.armed(), stamp >= 200'000'000 ? 1 : 0) << "at " << stamp;
+    EXPECT_EQ(c.mode(), stamp >= 300'000'000 ? msg::CONTROLLER_MODE_LAND : msg::CONTROLLER_MODE_IDLE)
+        << "at " << stamp;
+  }
+  // AND one scheduled for a frame already past applies at once, counted late
+  bus.PublishSetpoint(Eigen::Vector3d::Zero(), msg::MODE_REQUEST_HOVER, 100'000'000);
+  t += 10'000'000;
+  bus.PublishClock(t);
+  EXPECT_EQ(bus.Exchange(FlowMessage(t, Eigen::Vector3d::Zero(), Eigen::Vector3d::Zero(), true))
+                .mode(),
+            msg::CONTROLLER_MODE_HOVER);
+  for (int i = 0; i < 100 && Output().find("setpoint_late") == std::string::npos; ++i) {
+    std::this_thread::sleep_for(20ms);
+  }
+  StopController();
+  EXPECT_NE(Output().find("setpoint_late"), std::string::npos) << Output();
+  EXPECT_NE(Output().find("late_total=1"), std::string::npos) << Output();
 }
 
 }  // namespace

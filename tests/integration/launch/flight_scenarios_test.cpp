@@ -6,7 +6,10 @@
 // recorder and the scripted console as separate processes over DDS, in lockstep, with vision
 // in the loop (rendered images, FAST + pyramidal LK), and ends with the flight report. The
 // test reads the report's JSON and checks each goal itself: touchdown detected, touchdown speed,
-// the height's exponent within 15 % of theta_z*/c_z, and the flow tracking RMS.
+// the height's exponent within 15 % of theta_z*/c_z, and the flow tracking RMS. And a mission
+// flown twice flies the same frames, bit for bit (DESIGN.md §7): its setpoints are scheduled
+// in simulation time, and each frame is derotated with the same IMU samples.
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <regex>
@@ -104,6 +107,47 @@ TEST_P(FlightScenarios, TheWholePipelineFliesTheScenario) {
   const auto measured = JsonNumbers(json, "tracking_rms_radps");
   ASSERT_GE(measured.size(), 3u);
   EXPECT_LT(measured[2], c.max_divergence_rms);
+}
+
+// The data rows of a truth log (its '#' header names the run), a frame the simulator sent
+// again (frame 0, until answered) once.
+std::vector<std::string> TruthRows(const std::string& path) {
+  std::vector<std::string> rows;
+  std::istringstream in(ReadFile(path));
+  for (std::string line; std::getline(in, line);) {
+    if (line.empty() || line[0] == '#' || (!rows.empty() && rows.back() == line)) continue;
+    rows.push_back(line);
+  }
+  return rows;
+}
+
+TEST(FlightScenarios, TheSameMissionFliesTheSameFramesOnEveryRun) {
+  // GIVEN the static landing at -0.3 flown twice, through the whole pipeline, in lockstep
+  std::vector<std::vector<std::string>> truth;
+  for (int run = 0; run < 2; ++run) {
+    TempDir dir("flight_twice");
+    const std::string out = dir.path() + "/out";
+    const auto result = RunCommand(
+        Binary("flowindi_launch"),
+        {"flight", "--output", out, "--vehicle", UniqueVehicle("ft"), "--domain",
+         std::to_string(UniqueDomain()), "--set", "scenario=static_landing_030", "--set",
+         "controller=controller_bebop.pbtxt", "--set",
+         "mission=" + SourceDir() + "/deploy/missions/static_landing_030.console"},
+        900);
+    ASSERT_EQ(result.exit_status, 0) << result.out << result.err;
+    // THEN every scheduled setpoint reached the controller before its frame
+    const std::string output = result.out + result.err;
+    EXPECT_NE(output.find("scheduled_setpoints=2 late_setpoints=0"), std::string::npos) << output;
+    truth.push_back(TruthRows(out + "/truth.csv"));
+  }
+  // AND the two flights are the same to the last bit, frame by frame, up to the end of the
+  // shorter log (the run ends when the mission's console is done, a little later or sooner,
+  // and a log cut short may end in half a row)
+  const std::size_t frames = std::min(truth[0].size(), truth[1].size()) - 1;
+  ASSERT_GT(frames, 90u * 10u) << "the logs end before the landing";
+  for (std::size_t i = 0; i < frames; ++i) {
+    ASSERT_EQ(truth[0][i], truth[1][i]) << "the runs part at row " << i;
+  }
 }
 
 INSTANTIATE_TEST_SUITE_P(

@@ -49,17 +49,22 @@ struct SessionFixture {
   std::function<void(std::int64_t)> on_sleep;  // lets a test change the world while waiting
   std::ostringstream out;
   std::ostringstream err;
-  gs::ConsoleSession session{Limits(),
-                             &status,
-                             &sink,
-                             gs::SessionEnvironment{[this] { return now_ns; },
-                                                    [this](double s) {
-                                                      now_ns += static_cast<std::int64_t>(s * 1e9);
-                                                      if (on_sleep) on_sleep(now_ns);
-                                                      return true;
-                                                    }},
-                             &out,
-                             &err};
+  gs::ConsoleSession session{Limits(), &status, &sink, Environment(false), &out, &err};
+
+  // `at` counts the same manual clock; scheduling as on simulation time, or not.
+  gs::SessionEnvironment Environment(bool schedule) {
+    gs::SessionEnvironment env;
+    env.now_ns = [this] { return now_ns; };
+    env.sleep = [this](double s) {
+      now_ns += static_cast<std::int64_t>(std::llround(s * 1e9));
+      if (on_sleep) on_sleep(now_ns);
+      return true;
+    };
+    env.run_clock_ns = [this] { return now_ns; };
+    env.schedule_at_stamp = schedule;
+    env.schedule_lead_s = 0.5;
+    return env;
+  }
 };
 
 }  // namespace
@@ -257,4 +262,57 @@ TEST(ConsoleStatus, SetpointConditionNeedsTheControllerToEchoTheLastSetpoint) {
   t.setpoint_radps = {0.0, 0.0, -0.2};
   status.OnTelemetry(t, 30);
   EXPECT_TRUE(status.Satisfied(acknowledged, 40));
+}
+
+TEST(ConsoleCommands, AtTakesATimeAndOneSetpointCommand) {
+  const gs::ConsoleCommand arm = CommandOf("at 0.5 arm");
+  EXPECT_EQ(arm.kind, gs::CommandKind::kArm);
+  ASSERT_TRUE(arm.at_s.has_value());
+  EXPECT_DOUBLE_EQ(*arm.at_s, 0.5);
+  const gs::ConsoleCommand track = CommandOf("at 2 track 0 -0.8 -0.1");
+  EXPECT_EQ(track.kind, gs::CommandKind::kTrack);
+  EXPECT_DOUBLE_EQ(track.flow_radps[1], -0.8);
+  EXPECT_DOUBLE_EQ(*track.at_s, 2.0);
+  EXPECT_FALSE(CommandOf("arm").at_s.has_value());
+  // The inner command is checked as on its own, and only setpoint commands may be scheduled.
+  EXPECT_NE(ErrorOf("at 1 land 0.3").find("at: "), std::string::npos);
+  EXPECT_NE(ErrorOf("at 1 wait link").find("sends no setpoint"), std::string::npos);
+  EXPECT_NE(ErrorOf("at 1").find("give a time and a setpoint command"), std::string::npos);
+  EXPECT_NE(ErrorOf("at soon arm").find("at: time"), std::string::npos);
+  EXPECT_NE(ErrorOf("at -1 arm").find("outside [0, 86400]"), std::string::npos);
+  EXPECT_NE(ErrorOf("at 1 at 2 arm").find("at: "), std::string::npos);
+}
+
+TEST(ConsoleSession, AtOnSimulationTimeSendsAheadStampedWithItsTime) {
+  // GIVEN a session scheduling in simulation time, 0.5 s ahead, at t = 0
+  SessionFixture f;
+  f.now_ns = 0;
+  gs::ConsoleSession session(Limits(), &f.status, &f.sink, f.Environment(true), &f.out, &f.err);
+  // WHEN a mission schedules arm at 0.2 s and land at 2 s
+  ASSERT_TRUE(session.RunScript({"at 0.2 arm", "at 2 land -0.2"}, "mission"));
+  // THEN arm goes out at once and land at 1.5 s, each stamped with the time it takes effect
+  ASSERT_EQ(f.sink.sent.size(), 2u);
+  EXPECT_EQ(f.sink.sent[0].mode_request, gs::ModeRequest::kArm);
+  EXPECT_EQ(f.sink.sent[0].at_stamp_ns, std::optional<std::int64_t>(200'000'000));
+  EXPECT_EQ(f.sink.sent[1].mode_request, gs::ModeRequest::kLand);
+  EXPECT_EQ(f.sink.sent[1].at_stamp_ns, std::optional<std::int64_t>(2'000'000'000));
+  EXPECT_EQ(f.now_ns, 1'500'000'000);
+  EXPECT_NE(f.out.str().find("to take effect at t = 2.000 s"), std::string::npos) << f.out.str();
+  EXPECT_TRUE(f.err.str().empty()) << f.err.str();
+  // AND one scheduled for a time already past still goes, stamped, with a warning
+  ASSERT_EQ(session.Execute("at 1 hover"), gs::LineOutcome::kOk);
+  EXPECT_EQ(f.sink.sent.back().at_stamp_ns, std::optional<std::int64_t>(1'000'000'000));
+  EXPECT_NE(f.err.str().find("the setpoint applies late"), std::string::npos) << f.err.str();
+}
+
+TEST(ConsoleSession, AtOnTheWallClockWaitsAndSendsForArrival) {
+  // GIVEN a session not on simulation time, its run clock at 0
+  SessionFixture f;
+  f.now_ns = 0;
+  // WHEN a script schedules arm at 1.5 s
+  ASSERT_EQ(f.session.Execute("at 1.5 arm"), gs::LineOutcome::kOk);
+  // THEN it is sent at 1.5 s, to apply on arrival
+  ASSERT_EQ(f.sink.sent.size(), 1u);
+  EXPECT_FALSE(f.sink.sent[0].at_stamp_ns.has_value());
+  EXPECT_EQ(f.now_ns, 1'500'000'000);
 }

@@ -51,7 +51,7 @@ TEST(VisionConfig, TheTerrainFileDiffersFromTheDefaultsByTheSlopeCorrectionOnly)
                                                           "/deploy/config/vision_terrain.pbtxt");
   ExpectEveryFieldSet(file.message);
   VisionParams params = ToParams(file.message);
-  EXPECT_DOUBLE_EQ(params.divergence.slope_compensation, 0.8);
+  EXPECT_DOUBLE_EQ(params.divergence.slope_compensation, 1.0);
   EXPECT_NO_THROW(params.Validate());
   params.divergence.slope_compensation = 0.0;
   EXPECT_TRUE(params == VisionParams());

@@ -1,7 +1,12 @@
 // The setpoint console's command language: parsing and validation (no DDS).
 //
 //   arm | disarm | hover | land [theta_z] | track <x> <y> <z> | set <x|y|z> <value> | abort |
-//   reset | status | wait <condition> [timeout <s>] | sleep <s> | help [command] | quit
+//   reset | status | wait <condition> [timeout <s>] | sleep <s> | help [command] | quit |
+//   at <t> <setpoint command>
+//
+// `at t` sends a setpoint command at t s of the run: simulated time with --sim-time, where it
+// is sent ahead and stamped to take effect at t (Setpoint.idl SETPOINT_TIMING_AT_STAMP), so a
+// scripted mission flies the same on every run; else t s after the console started.
 //
 // Every number is checked (finite, within the configured limits) before anything is sent; an
 // invalid line yields an error message and no command. Flows are in rad/s (DESIGN.md §4).
@@ -98,6 +103,7 @@ struct ConsoleCommand {
   WaitCondition condition;             // kWait
   double timeout_s = 0.0;              // kWait
   std::string help_topic;              // kHelp
+  std::optional<double> at_s;          // `at <t>` before a setpoint command [s]
 };
 
 struct ParseResult {
@@ -111,6 +117,8 @@ ParseResult ParseCommand(std::string_view line, const ConsoleLimits& limits);
 struct SetpointRequest {
   ModeRequest mode_request = ModeRequest::kNone;
   std::array<double, 3> flow_radps{};
+  // Set: to take effect at this simulation time [ns] (SETPOINT_TIMING_AT_STAMP); else on arrival.
+  std::optional<std::int64_t> at_stamp_ns;
 };
 
 // The Setpoint a sending command produces, or nullopt for local commands (status, wait...).
@@ -126,6 +134,6 @@ std::string CheckSetpoint(const std::array<double, 3>& flow_radps, const Console
 std::string HelpText(std::string_view topic = {});
 
 // Command words, for tab completion.
-const std::array<std::string_view, 14>& CommandWords();
+const std::array<std::string_view, 15>& CommandWords();
 
 }  // namespace flowindi::ground_station

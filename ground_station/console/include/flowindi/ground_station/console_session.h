@@ -4,6 +4,7 @@
 
 #include <cstdint>
 #include <functional>
+#include <optional>
 #include <ostream>
 #include <string>
 #include <string_view>
@@ -25,6 +26,13 @@ class SetpointSink {
 struct SessionEnvironment {
   std::function<std::int64_t()> now_ns;       // monotonic time [ns]
   std::function<bool(double seconds)> sleep;  // false if interrupted (shutdown requested)
+  // The clock `at` counts [ns], in the unit `sleep` waits: simulation time with --sim-time,
+  // else time since the console started. Unset: `at` is refused.
+  std::function<std::int64_t()> run_clock_ns;
+  // Simulation time: `at t` is sent schedule_lead_s ahead (or at once if later), stamped to
+  // take effect at t. Else it is sent at t and applies on arrival.
+  bool schedule_at_stamp = false;
+  double schedule_lead_s = 0.5;
 };
 
 enum class LineOutcome { kOk, kError, kQuit };
@@ -44,6 +52,9 @@ class ConsoleSession {
 
  private:
   LineOutcome Wait(const ConsoleCommand& command, std::string_view where);
+  // For `at t`: waits until the command is due; false if interrupted. Sets *at_stamp_ns when
+  // the setpoint is to be scheduled.
+  bool WaitUntilDue(double at_s, std::string_view where, std::optional<std::int64_t>* at_stamp_ns);
 
   ConsoleLimits limits_;
   ConsoleStatus* status_;
