@@ -14,6 +14,7 @@
 #include <chrono>
 #include <condition_variable>
 #include <cstdint>
+#include <functional>
 #include <mutex>
 #include <string>
 #include <thread>
@@ -248,9 +249,10 @@ int Run(const rt::NodeConfig<flowindi::config::VisionConfig>& cfg,
       });
 
   // Measures a pending frame at its deadline if its IMU has not come by then.
+  bool stopping = false;  // under frame_mutex
   std::thread deadline_thread([&] {
     std::unique_lock<std::mutex> lock(frame_mutex);
-    while (!rt::ShutdownRequested()) {
+    while (!stopping && !rt::ShutdownRequested()) {
       if (!pending.waiting) {
         frame_pending.wait_for(lock, std::chrono::milliseconds(100));
       } else if (std::chrono::steady_clock::now() >= pending.deadline) {
@@ -260,6 +262,19 @@ int Run(const rt::NodeConfig<flowindi::config::VisionConfig>& cfg,
       }
     }
   });
+  const auto stop_deadline_thread = [&] {
+    {
+      std::lock_guard<std::mutex> lock(frame_mutex);
+      stopping = true;
+    }
+    frame_pending.notify_all();
+    if (deadline_thread.joinable()) deadline_thread.join();
+  };
+  // Also when the loop below throws: a joinable thread must not be destroyed.
+  struct Finally {
+    std::function<void()> run;
+    ~Finally() { run(); }
+  } join_on_exit{stop_deadline_thread};
 
   node.log().Info("started",
                   {{"target_corners", params.detection.target_corners},
@@ -302,8 +317,7 @@ int Run(const rt::NodeConfig<flowindi::config::VisionConfig>& cfg,
       reported_imu_missing = stats.imu_missing;
     }
   }
-  frame_pending.notify_all();
-  deadline_thread.join();
+  stop_deadline_thread();
   std::lock_guard<std::mutex> lock(stats_mutex);
   node.log().Info("stopped", {{"frames", stats.frames},
                               {"valid", stats.valid},
