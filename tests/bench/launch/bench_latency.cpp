@@ -395,43 +395,27 @@ void BM_HopLatency(benchmark::State& state, const std::string& profile) {
   state.counters["missing"] = static_cast<double>(sent.size() - way_back.count);
 }
 
-BENCHMARK_CAPTURE(BM_HopLatency, shm, std::string("shm"))
-    ->Iterations(1)
-    ->Unit(benchmark::kSecond)
-    ->UseRealTime();
-BENCHMARK_CAPTURE(BM_HopLatency, shm_udp, std::string("shm_udp"))
-    ->Iterations(1)
-    ->Unit(benchmark::kSecond)
-    ->UseRealTime();
-BENCHMARK_CAPTURE(BM_HopLatency, udp, std::string("udp"))
-    ->Iterations(1)
-    ->Unit(benchmark::kSecond)
-    ->UseRealTime();
-BENCHMARK_CAPTURE(BM_PipelineLatency, shm_one_core, PipelineCase{"shm", true, false})
-    ->Name("BM_PipelineLatency/shm/one_core")
-    ->Iterations(1)
-    ->Unit(benchmark::kSecond)
-    ->UseRealTime();
-BENCHMARK_CAPTURE(BM_PipelineLatency, shm_any_core, PipelineCase{"shm", false, false})
-    ->Name("BM_PipelineLatency/shm/any_core")
-    ->Iterations(1)
-    ->Unit(benchmark::kSecond)
-    ->UseRealTime();
-BENCHMARK_CAPTURE(BM_PipelineLatency, shm_udp_one_core, PipelineCase{"shm_udp", true, false})
-    ->Name("BM_PipelineLatency/shm_udp/one_core")
-    ->Iterations(1)
-    ->Unit(benchmark::kSecond)
-    ->UseRealTime();
-BENCHMARK_CAPTURE(BM_PipelineLatency, udp_one_core, PipelineCase{"udp", true, false})
-    ->Name("BM_PipelineLatency/udp/one_core")
-    ->Iterations(1)
-    ->Unit(benchmark::kSecond)
-    ->UseRealTime();
-BENCHMARK_CAPTURE(BM_PipelineLatency, shm_one_core_breakdown, PipelineCase{"shm", true, true})
-    ->Name("BM_PipelineLatency/shm/one_core/breakdown")
-    ->Iterations(1)
-    ->Unit(benchmark::kSecond)
-    ->UseRealTime();
+// Every case runs once, for its wall-clock time: the figures are its counters.
+void RegisterCases() {
+  const auto once = [](benchmark::internal::Benchmark* b) {
+    b->Iterations(1)->Unit(benchmark::kSecond)->UseRealTime();
+  };
+  for (const char* profile : {"shm", "shm_udp", "udp"}) {
+    once(benchmark::RegisterBenchmark((std::string("BM_HopLatency/") + profile).c_str(),
+                                      BM_HopLatency, std::string(profile)));
+  }
+  const std::pair<const char*, PipelineCase> pipelines[] = {
+      {"shm/one_core", {"shm", true, false}},
+      {"shm/any_core", {"shm", false, false}},
+      {"shm_udp/one_core", {"shm_udp", true, false}},
+      {"udp/one_core", {"udp", true, false}},
+      {"shm/one_core/breakdown", {"shm", true, true}},
+  };
+  for (const auto& [name, run] : pipelines) {
+    once(benchmark::RegisterBenchmark((std::string("BM_PipelineLatency/") + name).c_str(),
+                                      BM_PipelineLatency, run));
+  }
+}
 
 }  // namespace
 
@@ -440,6 +424,7 @@ int main(int argc, char** argv) {
   if (argc == 5 && std::string(argv[1]) == "--echo") {
     return RunEcho(argv[2], argv[3], static_cast<unsigned>(std::stoul(argv[4])));
   }
+  RegisterCases();
   benchmark::Initialize(&argc, argv);
   if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 2;
   benchmark::RunSpecifiedBenchmarks();
