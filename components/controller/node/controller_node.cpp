@@ -46,32 +46,33 @@ struct Events {
   double last_late_by_s = 0.0;
 };
 
-// Setpoints scheduled in simulation time, waiting for their frame, in stamp order (equal
-// stamps in arrival order).
-class SetpointSchedule {
+// Inputs held for the flow state of their frame, in stamp order (equal stamps in arrival
+// order): setpoints scheduled in simulation time, and vehicle/status on simulation time.
+template <class T>
+class StampQueue {
  public:
-  static constexpr std::size_t kCapacity = 64;
-  SetpointSchedule() { pending_.reserve(kCapacity); }
-  bool full() const { return pending_.size() >= kCapacity; }
-  void Add(std::int64_t stamp_ns, const fc::SetpointInput& setpoint) {
+  explicit StampQueue(std::size_t capacity) : capacity_(capacity) { pending_.reserve(capacity); }
+  bool full() const { return pending_.size() >= capacity_; }
+  void Add(std::int64_t stamp_ns, const T& value) {
     const auto at = std::upper_bound(
         pending_.begin(), pending_.end(), stamp_ns,
         [](std::int64_t stamp, const Entry& entry) { return stamp < entry.stamp_ns; });
-    pending_.insert(at, Entry{stamp_ns, setpoint});
+    pending_.insert(at, Entry{stamp_ns, value});
   }
-  // Calls apply for each setpoint due at stamp_ns, oldest first, and forgets it.
+  // Calls apply for each value stamped at or before stamp_ns, oldest first, and forgets it.
   template <class Apply>
-  void TakeDue(std::int64_t stamp_ns, Apply&& apply) {
+  void TakeUpTo(std::int64_t stamp_ns, Apply&& apply) {
     std::size_t due = 0;
-    while (due < pending_.size() && pending_[due].stamp_ns <= stamp_ns) apply(pending_[due++].setpoint);
+    while (due < pending_.size() && pending_[due].stamp_ns <= stamp_ns) apply(pending_[due++].value);
     pending_.erase(pending_.begin(), pending_.begin() + static_cast<std::ptrdiff_t>(due));
   }
 
  private:
   struct Entry {
     std::int64_t stamp_ns;
-    fc::SetpointInput setpoint;
+    T value;
   };
+  std::size_t capacity_;
   std::vector<Entry> pending_;
 };
 
@@ -98,27 +99,26 @@ int RunController(const flowindi::config::NodeOptions& options,
   // or after the flow state of frame k, but always before that of frame k + 1. On the vehicle's
   // clock it applies on arrival.
   const bool on_sim_time = options.use_sim_time();
-  std::vector<std::pair<std::int64_t, fc::StatusInput>> statuses;  // under the mutex
-  constexpr std::size_t kStatusQueue = 64;
-  statuses.reserve(kStatusQueue);
+  StampQueue<fc::StatusInput> statuses(64);  // under the mutex
+  const auto apply_status = [&](const fc::StatusInput& status) {
+    controller.HandleStatus(status);
+    events.mode = controller.mode();
+  };
   auto status_sub = node.Subscribe<msg::VehicleStatusPubSubType>(
       rt::topic::kVehicleStatus, [&](const msg::VehicleStatus& status, const rt::SampleMeta&) {
         std::lock_guard<std::mutex> lock(mutex);
         if (!on_sim_time) {
-          controller.HandleStatus(fc::StatusFromMessage(status));
-          events.mode = controller.mode();
+          apply_status(fc::StatusFromMessage(status));
           return;
         }
         // No flow states (the estimator down): the statuses go in, in order, as they come.
-        if (statuses.size() >= kStatusQueue) {
-          for (const auto& queued : statuses) controller.HandleStatus(queued.second);
-          statuses.clear();
-          events.mode = controller.mode();
+        if (statuses.full()) {
+          statuses.TakeUpTo(std::numeric_limits<std::int64_t>::max(), apply_status);
         }
-        statuses.emplace_back(status.stamp_ns(), fc::StatusFromMessage(status));
+        statuses.Add(status.stamp_ns(), fc::StatusFromMessage(status));
       });
   // Under the mutex.
-  SetpointSchedule schedule;
+  StampQueue<fc::SetpointInput> schedule(64);
   std::int64_t last_flow_stamp_ns = std::numeric_limits<std::int64_t>::min();
   const auto apply_setpoint = [&](const fc::SetpointInput& setpoint) {
     const fc::SetpointResult result = controller.HandleSetpoint(setpoint);
@@ -153,14 +153,8 @@ int RunController(const flowindi::config::NodeOptions& options,
         const double now_s =
             node.clock().Started() ? node.clock().NowS() : std::numeric_limits<double>::quiet_NaN();
         std::lock_guard<std::mutex> lock(mutex);
-        std::size_t applied = 0;
-        for (const auto& [stamp, status] : statuses) {
-          if (stamp >= flow.stamp_ns()) break;
-          controller.HandleStatus(status);
-          ++applied;
-        }
-        statuses.erase(statuses.begin(), statuses.begin() + static_cast<std::ptrdiff_t>(applied));
-        schedule.TakeDue(flow.stamp_ns(), apply_setpoint);
+        statuses.TakeUpTo(flow.stamp_ns() - 1, apply_status);
+        schedule.TakeUpTo(flow.stamp_ns(), apply_setpoint);
         last_flow_stamp_ns = std::max(last_flow_stamp_ns, flow.stamp_ns());
         const fc::StepOutput& out = controller.Step(fc::FlowInputFromMessage(flow), now_s);
         fc::CommandToMessage(out.command, &command_message);
