@@ -626,7 +626,7 @@ int main(int argc, char** argv) {
       .add_option("--wait-for-truth-readers", wait_for_truth_readers,
                   "Lockstep: frame 0 waits for this many sim/truth readers (e.g. a recorder)")
       ->check(CLI::Range(0u, 100u));
-  app.cli().add_flag("--wait-for-setpoint", wait_for_setpoint,
+  auto* wait_for_setpoint_flag = app.cli().add_flag("--wait-for-setpoint", wait_for_setpoint,
                      "Lockstep: frame 0 waits for a control/setpoint (a scripted mission's first "
                      "command); --wait-for-setpoint=false does not");
   return app.Run(argc, argv, [&] {
@@ -650,7 +650,10 @@ int main(int argc, char** argv) {
     if (wait_for_truth_readers) {
       config.mutable_timing()->set_wait_for_truth_readers(*wait_for_truth_readers);
     }
-    if (wait_for_setpoint) config.mutable_timing()->set_wait_for_setpoint(true);
+    // Given either way, it overrides the scenario's timing.wait_for_setpoint.
+    if (wait_for_setpoint_flag->count() > 0) {
+      config.mutable_timing()->set_wait_for_setpoint(wait_for_setpoint);
+    }
     sim::SimulatorParams params;
     try {
       params = sim::ToSimulatorParams(config, sim::DirectoryOf(path));
