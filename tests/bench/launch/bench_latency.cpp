@@ -17,7 +17,13 @@
 //
 // BM_HopLatency/<profile>: one DDS hop between two processes, nothing else running (the floor
 // under each of the pipeline's hops).
+//
+// BM_WakeLatency/<cores>: no DDS at all, one process waking another through a pipe at the
+// pipeline's 90 Hz, on one core or across two: what the kernel (and a hypervisor under it)
+// charges for a wake-up from idle, the floor under everything above.
 #include <sched.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <atomic>
@@ -395,6 +401,92 @@ void BM_HopLatency(benchmark::State& state, const std::string& profile) {
   state.counters["missing"] = static_cast<double>(sent.size() - way_back.count);
 }
 
+// Puts the calling thread back on the CPUs it had when this was made.
+class AffinityRestorer {
+ public:
+  AffinityRestorer() { sched_getaffinity(0, sizeof set_, &set_); }
+  ~AffinityRestorer() { sched_setaffinity(0, sizeof set_, &set_); }
+  AffinityRestorer(const AffinityRestorer&) = delete;
+  AffinityRestorer& operator=(const AffinityRestorer&) = delete;
+
+ private:
+  cpu_set_t set_{};
+};
+
+// One process wakes another through a pipe, kFps times a second, and the other reports how long
+// the wake-up took (the parent's stamp travels in the pipe). The forked child makes only
+// async-signal-safe calls. Counters: p50_us, p99_us, max_us of the one-way wake-up.
+void BM_WakeLatency(benchmark::State& state, bool same_core) {
+  constexpr int kWakes = 1000;
+  const unsigned last = rt::ConfiguredCpus() - 1;
+  if (!same_core && last == 0) {
+    state.SkipWithError("one CPU only");
+    return;
+  }
+  const AffinityRestorer restore_affinity;
+  RunOn({last});
+  int there[2] = {-1, -1}, back[2] = {-1, -1};
+  const auto close_all = [&] {
+    for (const int fd : {there[0], there[1], back[0], back[1]}) {
+      if (fd >= 0) close(fd);
+    }
+  };
+  if (pipe(there) != 0 || pipe(back) != 0) {
+    close_all();
+    state.SkipWithError("pipe failed");
+    return;
+  }
+  const pid_t child = fork();
+  if (child < 0) {
+    close_all();
+    state.SkipWithError("fork failed");
+    return;
+  }
+  if (child == 0) {
+    close(there[1]);  // the parent's ends: a closed pipe then ends the loop below
+    close(back[0]);
+    cpu_set_t set;
+    CPU_ZERO(&set);
+    CPU_SET(same_core ? last : 0, &set);
+    sched_setaffinity(0, sizeof set, &set);
+    std::int64_t stamp = 0;
+    while (read(there[0], &stamp, sizeof stamp) == static_cast<ssize_t>(sizeof stamp)) {
+      timespec now{};
+      clock_gettime(CLOCK_MONOTONIC, &now);
+      const std::int64_t waited = now.tv_sec * 1'000'000'000LL + now.tv_nsec - stamp;
+      if (write(back[1], &waited, sizeof waited) != static_cast<ssize_t>(sizeof waited)) break;
+    }
+    _exit(0);
+  }
+  close(there[0]);
+  close(back[1]);
+  std::vector<std::int64_t> stamps;
+  TimeOf woke;
+  for (auto _ : state) {
+    auto next = std::chrono::steady_clock::now();
+    for (int i = 0; i < kWakes; ++i) {
+      next += std::chrono::nanoseconds(static_cast<std::int64_t>(1e9 / kFps));
+      std::this_thread::sleep_until(next);
+      const std::int64_t stamp = MonotonicNs();
+      std::int64_t waited = 0;
+      if (write(there[1], &stamp, sizeof stamp) != static_cast<ssize_t>(sizeof stamp) ||
+          read(back[0], &waited, sizeof waited) != static_cast<ssize_t>(sizeof waited)) {
+        break;
+      }
+      stamps.push_back(stamp);
+      woke.emplace(stamp, stamp + waited);
+    }
+  }
+  close(there[1]);
+  close(back[0]);
+  waitpid(child, nullptr, 0);
+  const Percentiles wake = Summarize(stamps, woke);
+  state.counters["p50_us"] = wake.p50_us;
+  state.counters["p99_us"] = wake.p99_us;
+  state.counters["max_us"] = wake.max_us;
+  state.counters["missing"] = static_cast<double>(kWakes - static_cast<int>(wake.count));
+}
+
 // Every case runs once, for its wall-clock time: the figures are its counters.
 void RegisterCases() {
   const auto once = [](benchmark::internal::Benchmark* b) {
@@ -403,6 +495,11 @@ void RegisterCases() {
   for (const char* profile : {"shm", "shm_udp", "udp"}) {
     once(benchmark::RegisterBenchmark((std::string("BM_HopLatency/") + profile).c_str(),
                                       BM_HopLatency, std::string(profile)));
+  }
+  for (const auto& [cores, same_core] :
+       {std::pair<const char*, bool>{"one_core", true}, {"two_cores", false}}) {
+    once(benchmark::RegisterBenchmark((std::string("BM_WakeLatency/") + cores).c_str(),
+                                      BM_WakeLatency, same_core));
   }
   const std::pair<const char*, PipelineCase> pipelines[] = {
       {"shm/one_core", {"shm", true, false}},
