@@ -38,10 +38,6 @@ namespace rt = flowindi::runtime;
 namespace gs = flowindi::ground_station;
 namespace msgs = flowindi_msgs::msg;
 
-// Setpoints a console on simulation time keeps for controllers that match late; the
-// controller's reader keeps as many (controller_node.cpp).
-constexpr std::uint32_t kScheduledSetpointHistory = 16;
-
 std::int64_t UnixNowNs() {
   return std::chrono::duration_cast<std::chrono::nanoseconds>(
              std::chrono::system_clock::now().time_since_epoch())
@@ -65,9 +61,9 @@ class SetpointLink final : public gs::SetpointSink {
   // history_depth: setpoints a controller that matches late still receives (1: the current
   // one; a console scheduling in simulation time keeps every setpoint it sent ahead).
   SetpointLink(rt::Node* node, std::string source, gs::ConsoleStatus* status,
-               std::uint32_t history_depth)
+               std::int32_t history_depth)
       : node_(node), source_(std::move(source)), status_(status) {
-    qos_.history_depth = static_cast<std::int32_t>(history_depth);
+    qos_.history_depth = history_depth;
   }
 
   // Console thread only. The lock is not held while writing: Fast DDS delivers to this
@@ -437,7 +433,7 @@ int main(int argc, char** argv) {
     // Scheduled setpoints go out ahead, several at once: a controller matching after them
     // must still get them all, in order.
     SetpointLink link(&node, source, &status,
-                      cfg.node.use_sim_time() ? kScheduledSetpointHistory : 1);
+                      cfg.node.use_sim_time() ? rt::kScheduledSetpointHistory : 1);
     const auto now = [] { return rt::MonotonicClock().NowNs(); };
     auto telemetry = node.Subscribe<msgs::TelemetryPubSubType>(
         rt::topic::kControlTelemetry, [&](const msgs::Telemetry& t, const rt::SampleMeta&) {

@@ -125,10 +125,10 @@ int RunController(const flowindi::config::NodeOptions& options,
     if (result != fc::SetpointResult::kAccepted) events.last_rejection = result;
     events.mode = controller.mode();
   };
-  // A console scheduling in simulation time sends several setpoints ahead, at once; a reader
-  // history of one could lose all but the last (a late match gets a writer's whole history).
+  // A reader history of one could lose all but the last of the setpoints a console scheduling
+  // in simulation time sends ahead (a late match gets a writer's whole history).
   rt::QosOverrides setpoint_qos;
-  setpoint_qos.history_depth = 16;
+  setpoint_qos.history_depth = rt::kScheduledSetpointHistory;
   auto setpoint_sub = node.Subscribe<msg::SetpointPubSubType>(
       rt::topic::kControlSetpoint, [&](const msg::Setpoint& setpoint, const rt::SampleMeta&) {
         std::lock_guard<std::mutex> lock(mutex);

@@ -364,19 +364,10 @@ ParseResult ParseCommand(std::string_view line, const ConsoleLimits& limits) {
     const std::string_view rest = line.substr(static_cast<std::size_t>(words[2].data() - line.data()));
     ParseResult inner = ParseCommand(rest, limits);
     if (!inner.command) return Fail("at: " + inner.error);
-    switch (inner.command->kind) {
-      case CommandKind::kArm:
-      case CommandKind::kDisarm:
-      case CommandKind::kHover:
-      case CommandKind::kLand:
-      case CommandKind::kTrack:
-      case CommandKind::kSet:
-      case CommandKind::kAbort:
-      case CommandKind::kReset: break;
-      default:
-        return Fail("at: '" + std::string(words[2]) +
-                    "' sends no setpoint; at takes arm, disarm, hover, land, track, set, abort or "
-                    "reset");
+    if (!ToSetpoint(*inner.command, {})) {
+      return Fail("at: '" + std::string(words[2]) +
+                  "' sends no setpoint; at takes arm, disarm, hover, land, track, set, abort or "
+                  "reset");
     }
     if (inner.command->at_s) return Fail("at: one time per command");
     inner.command->at_s = *t;

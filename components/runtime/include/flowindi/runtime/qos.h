@@ -29,6 +29,11 @@ struct QosSettings {
   bool data_sharing = false;
 };
 
+// control/setpoint, on simulation time: how many setpoints a console keeps and a controller
+// reads. A scripted mission sends its scheduled setpoints ahead, several at once, and a
+// controller that matches after them must still get every one, in order.
+inline constexpr std::int32_t kScheduledSetpointHistory = 16;
+
 // What a node may change of a preset for one endpoint (e.g. the hal's longer command deadline).
 struct QosOverrides {
   std::optional<std::int32_t> history_depth;
