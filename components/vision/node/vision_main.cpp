@@ -58,12 +58,18 @@ struct Stats {
   std::uint64_t derotated = 0;
   std::uint64_t imu_missing = 0;  // derotation wanted but the IMU did not cover the interval
   std::uint64_t repeats = 0;      // the frame measured last, answered again
+  std::uint64_t imu_late = 0;     // measured at the IMU deadline, before its sample came
   double processing_s_sum = 0.0;
   double processing_s_max = 0.0;
   FlowStatus last_status = FlowStatus::kFirstFrame;
 };
 
 // The image as the pipeline sees it; a null view if the header does not fit its buffer.
+// On simulation time a frame waits this long for its IMU sample at most [s]: a frame measured
+// before its sample came is derotated otherwise than on another run (counted: imu_late). Well
+// inside the simulator's lockstep timeout (10 s), for an IMU that stopped publishing.
+constexpr double kSimTimeImuWaitS = 1.0;
+
 vision::GrayImageView ViewOf(const msg::Image& image) {
   vision::GrayImageView view;
   const std::uint64_t bytes = static_cast<std::uint64_t>(image.step()) * image.height();
@@ -120,7 +126,7 @@ int Run(const rt::NodeConfig<flowindi::config::VisionConfig>& cfg,
   // may follow by more than the real-time budget; nothing there waits on the wall clock.
   const bool on_sim_time = cfg.node.use_sim_time();
   const auto imu_wait = std::chrono::duration_cast<std::chrono::steady_clock::duration>(
-      std::chrono::duration<double>(on_sim_time ? std::max(settings.imu_wait_s, 0.1)
+      std::chrono::duration<double>(on_sim_time ? std::max(settings.imu_wait_s, kSimTimeImuWaitS)
                                                 : settings.imu_wait_s));
 
   // A frame is measured once the IMU covers its stamp (within one IMU period: in lockstep the
@@ -256,6 +262,10 @@ int Run(const rt::NodeConfig<flowindi::config::VisionConfig>& cfg,
       if (!pending.waiting) {
         frame_pending.wait_for(lock, std::chrono::milliseconds(100));
       } else if (std::chrono::steady_clock::now() >= pending.deadline) {
+        {
+          std::lock_guard<std::mutex> stats_lock(stats_mutex);
+          ++stats.imu_late;
+        }
         measure_pending();
       } else {
         frame_pending.wait_until(lock, pending.deadline);
@@ -324,6 +334,7 @@ int Run(const rt::NodeConfig<flowindi::config::VisionConfig>& cfg,
                               {"derotated", stats.derotated},
                               {"imu_missing", stats.imu_missing},
                               {"repeated_frames", stats.repeats},
+                              {"imu_late", stats.imu_late},
                               {"opencv_errors", pipeline.internal_errors()}});
   return rt::kExitOk;
 }

@@ -138,6 +138,8 @@ TEST(FlightScenarios, TheSameMissionFliesTheSameFramesOnEveryRun) {
     // THEN every scheduled setpoint reached the controller before its frame
     const std::string output = result.out + result.err;
     EXPECT_NE(output.find("scheduled_setpoints=2 late_setpoints=0"), std::string::npos) << output;
+    // AND every frame was derotated with its own IMU sample, not measured at the IMU deadline
+    EXPECT_NE(output.find("imu_late=0"), std::string::npos) << output;
     truth.push_back(TruthRows(out + "/truth.csv"));
   }
   // AND the two flights are the same to the last bit, frame by frame, up to the end of the
