@@ -21,6 +21,12 @@
 // BM_WakeLatency/<cores>: no DDS at all, one process waking another through a pipe at the
 // pipeline's 90 Hz, on one core or across two: what the kernel (and a hypervisor under it)
 // charges for a wake-up from idle, the floor under everything above.
+//
+// BM_RunGaps/one_core: no wake-ups either, one thread reading the clock in a loop on the
+// pipeline's core for 10 s; every gap between two reads is time the core spent elsewhere
+// (interrupts, kernel threads, a hypervisor). Counters: lost_pct overall, window_lost_p50_us
+// and window_lost_p99_us (the time lost within each 1 ms window: what the machine takes out of
+// a 1 ms budget), gaps_per_s over 20 µs, max_gap_us.
 #include <sched.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -487,6 +493,55 @@ void BM_WakeLatency(benchmark::State& state, bool same_core) {
   state.counters["missing"] = static_cast<double>(kWakes - static_cast<int>(wake.count));
 }
 
+// One thread spins on the pipeline's core, reading the clock; a gap between two reads longer
+// than a read itself is time the core gave to something else.
+void BM_RunGaps(benchmark::State& state) {
+  constexpr std::int64_t kRunNs = 10'000'000'000;
+  constexpr std::int64_t kWindowNs = 1'000'000;  // the pipeline's budget
+  constexpr std::int64_t kGapNs = 2'000;         // a clock read takes well under this
+  const AffinityRestorer restore_affinity;
+  RunOn({rt::ConfiguredCpus() - 1});
+  std::vector<double> window_lost_us;
+  window_lost_us.reserve(static_cast<std::size_t>(kRunNs / kWindowNs) + 1);
+  std::int64_t lost_ns = 0, max_gap_ns = 0, gaps_over_20us = 0;
+  for (auto _ : state) {
+    const std::int64_t start = MonotonicNs();
+    std::int64_t previous = start, window_end = start + kWindowNs, window_lost = 0;
+    while (previous - start < kRunNs) {
+      const std::int64_t now = MonotonicNs();
+      const std::int64_t gap = now - previous;
+      previous = now;
+      if (gap > kGapNs) {
+        lost_ns += gap;
+        window_lost += gap;
+        max_gap_ns = std::max(max_gap_ns, gap);
+        gaps_over_20us += gap > 20'000 ? 1 : 0;
+      }
+      // A gap is charged to the window it ends in; one longer than a window fills the
+      // windows it spans.
+      while (now >= window_end) {
+        window_lost_us.push_back(static_cast<double>(std::min(window_lost, kWindowNs)) * 1e-3);
+        window_lost = std::max<std::int64_t>(0, window_lost - kWindowNs);
+        window_end += kWindowNs;
+      }
+    }
+    const double run_s = static_cast<double>(previous - start) * 1e-9;
+    state.counters["lost_pct"] = 100.0 * static_cast<double>(lost_ns) * 1e-9 / run_s;
+    state.counters["gaps_per_s"] = static_cast<double>(gaps_over_20us) / run_s;
+  }
+  std::sort(window_lost_us.begin(), window_lost_us.end());
+  const auto at = [&](double q) {
+    return window_lost_us.empty()
+               ? 0.0
+               : window_lost_us[std::min(window_lost_us.size() - 1,
+                                         static_cast<std::size_t>(
+                                             q * static_cast<double>(window_lost_us.size())))];
+  };
+  state.counters["window_lost_p50_us"] = at(0.5);
+  state.counters["window_lost_p99_us"] = at(0.99);
+  state.counters["max_gap_us"] = static_cast<double>(max_gap_ns) * 1e-3;
+}
+
 // Every case runs once, for its wall-clock time: the figures are its counters.
 void RegisterCases() {
   const auto once = [](benchmark::internal::Benchmark* b) {
@@ -501,6 +556,7 @@ void RegisterCases() {
     once(benchmark::RegisterBenchmark((std::string("BM_WakeLatency/") + cores).c_str(),
                                       BM_WakeLatency, same_core));
   }
+  once(benchmark::RegisterBenchmark("BM_RunGaps/one_core", BM_RunGaps));
   const std::pair<const char*, PipelineCase> pipelines[] = {
       {"shm/one_core", {"shm", true, false}},
       {"shm/any_core", {"shm", false, false}},
