@@ -7,6 +7,11 @@
 // per frame, in order, with the frame's stamp, and measures them against the truth. Prints
 // one JSON line; exit 0 if every frame was answered.
 //
+// With --sim-time it is the simulator's side of lockstep in full: sim/clock at each frame's
+// stamp before its data, and an IMU sample on that stamp, so that nodes on simulation time
+// measure every frame with the same samples however loaded the machine is. Without it the
+// nodes run on the wall clock and the vision's real-time IMU wait applies.
+//
 // A writer may match a reader before the reader matches it, and what it writes then is lost: a
 // warm-up stream of frames runs until flow/state answers, then a gap longer than the vision's
 // max frame interval starts the measured sequence afresh.
@@ -24,6 +29,7 @@
 #include "flowindi/runtime/shutdown.h"
 #include "flowindi/simulation/camera_renderer.h"
 #include "flowindi/simulation/pose.h"
+#include "flowindi_msgs/msg/ClockPubSubTypes.h"
 #include "flowindi_msgs/msg/FlowRawPubSubTypes.h"
 #include "flowindi_msgs/msg/FlowStatePubSubTypes.h"
 #include "flowindi_msgs/msg/ImagePubSubTypes.h"
@@ -70,6 +76,9 @@ int Run(rt::Node& node, double duration_s, double timeout_s) {
   rt::QosOverrides imu_qos;
   imu_qos.history_depth = 64;
   auto imu_pub = node.Advertise<msg::ImuPubSubType>(rt::topic::kImu, imu_qos);
+  const bool sim_time = node.options().use_sim_time();
+  std::unique_ptr<rt::Publisher<msg::ClockPubSubType>> clock_pub;
+  if (sim_time) clock_pub = node.Advertise<msg::ClockPubSubType>(rt::topic::kSimClock);
   auto raw_sub = node.Subscribe<msg::FlowRawPubSubType>(
       rt::topic::kFlowRaw, [&](const msg::FlowRaw& r, const rt::SampleMeta&) {
         std::lock_guard<std::mutex> lock(replies.mutex);
@@ -106,26 +115,44 @@ int Run(rt::Node& node, double duration_s, double timeout_s) {
   std::normal_distribution<double> gauss(0.0, 1.0);
   const auto& k = camera_params.intrinsics;
 
-  std::int64_t frame_sequence = 0, imu_sequence = 0;
-  std::int64_t next_imu_ns = 0;
-  // Publishes the IMU up to t_ns, then the frame of time t (motion time `t_motion`).
+  std::int64_t frame_sequence = 0, imu_sequence = 0, clock_step = 0;
+  std::int64_t next_imu_ns = 0, last_imu_ns = -1;
+  // One IMU sample at stamp_ns; t0 moves the stamp onto the motion's clock.
+  const auto publish_imu = [&](std::int64_t stamp_ns, double t0) {
+    const double ti = t0 + static_cast<double>(stamp_ns) * 1e-9;
+    const Eigen::Vector3d rates = vt::BodyRates(motion, ti);
+    const Eigen::Vector3d attitude = motion.attitude_rad(ti);
+    msg::Imu imu;
+    imu.stamp_ns(stamp_ns);
+    imu.sequence_number(static_cast<std::uint64_t>(imu_sequence++));
+    for (int i = 0; i < 3; ++i) {
+      const auto j = static_cast<std::size_t>(i);
+      imu.gyro_radps()[j] = rates(i) + 0.003 * gauss(rng);
+      imu.attitude_rad()[j] = attitude(i) + 0.002 * gauss(rng);
+    }
+    imu.accel_mps2()[2] = 9.81;
+    imu_pub->Publish(imu);
+    last_imu_ns = stamp_ns;
+  };
+  // Publishes the clock (on simulation time), the IMU up to t_ns, then the frame of time t
+  // (motion time `t_motion`).
   const auto publish = [&](std::int64_t stamp_ns, double t_motion, bool dark) {
+    if (clock_pub) {
+      msg::Clock clock;
+      clock.stamp_ns(stamp_ns);
+      clock.step(static_cast<std::uint64_t>(clock_step++));
+      clock.real_time_factor(0.0);
+      clock.lockstep(1);
+      clock.state(msg::CLOCK_STATE_RUNNING);
+      clock.reserved().fill(0);
+      clock_pub->Publish(clock);
+    }
     const double t0 = t_motion - static_cast<double>(stamp_ns) * 1e-9;  // motion clock offset
     for (; next_imu_ns <= stamp_ns; next_imu_ns += static_cast<std::int64_t>(1e9 / kImuHz)) {
-      const double ti = t0 + static_cast<double>(next_imu_ns) * 1e-9;
-      const Eigen::Vector3d rates = vt::BodyRates(motion, ti);
-      const Eigen::Vector3d attitude = motion.attitude_rad(ti);
-      msg::Imu imu;
-      imu.stamp_ns(next_imu_ns);
-      imu.sequence_number(static_cast<std::uint64_t>(imu_sequence++));
-      for (int i = 0; i < 3; ++i) {
-        const auto j = static_cast<std::size_t>(i);
-        imu.gyro_radps()[j] = rates(i) + 0.003 * gauss(rng);
-        imu.attitude_rad()[j] = attitude(i) + 0.002 * gauss(rng);
-      }
-      imu.accel_mps2()[2] = 9.81;
-      imu_pub->Publish(imu);
+      publish_imu(next_imu_ns, t0);
     }
+    // The simulator also samples its IMU on the frame's stamp.
+    if (sim_time && last_imu_ns < stamp_ns) publish_imu(stamp_ns, t0);
     const Eigen::Vector3d p = motion.position_m(t_motion);
     const Eigen::Vector3d a = motion.attitude_rad(t_motion);
     image_pub->PublishLoaned([&](msg::Image& image) {
@@ -226,7 +253,7 @@ int Run(rt::Node& node, double duration_s, double timeout_s) {
       "\"state_out_of_order\":%llu,\"raw_valid\":%d,\"state_valid\":%d,"
       "\"dark_frames\":%d,\"dark_invalid\":%d,\"compared\":%d,"
       "\"divergence_rms\":%.5f,\"lateral_rms\":%.5f,\"max_processing_ms\":%.3f,"
-      "\"frames_per_s\":%.1f,\"reasons\":[%d,%d,%d,%d,%d,%d,%d]}\n",
+      "\"frames_per_s\":%.1f,\"no_rotation\":%d,\"reasons\":[%d,%d,%d,%d,%d,%d,%d,%d,%d,%d]}\n",
       frames, static_cast<unsigned long long>(raw_answered),
       static_cast<unsigned long long>(state_answered), static_cast<unsigned long long>(missing),
       static_cast<unsigned long long>(replies.raw_duplicates),
@@ -236,8 +263,8 @@ int Run(rt::Node& node, double duration_s, double timeout_s) {
       dark_to - dark_from, dark_invalid, compared,
       compared > 0 ? std::sqrt(divergence2 / compared) : -1.0,
       compared > 0 ? std::sqrt(lateral2 / (2.0 * compared)) : -1.0, 1e3 * max_processing_s,
-      frames / wall_s, reasons[0], reasons[1], reasons[2], reasons[3], reasons[4], reasons[5],
-      reasons[6]);
+      frames / wall_s, reasons[msg::FLOW_INVALID_NO_ROTATION], reasons[0], reasons[1], reasons[2], reasons[3], reasons[4], reasons[5],
+      reasons[6], reasons[7], reasons[8], reasons[9]);
   std::fflush(stdout);
   return missing == 0 && raw_answered == static_cast<std::uint64_t>(frames) ? rt::kExitOk
                                                                             : rt::kExitFailure;

@@ -2,6 +2,12 @@
 // lockstep (camera_peer.cpp): one flow/raw per frame and one flow/state per flow/raw, in
 // order, with the frame's stamp, black frames flagged, the filtered flow close to the truth,
 // and a clean shutdown.
+//
+// On simulation time, over each profile, every frame is measured with its IMU samples however
+// loaded the machine is. On the wall clock (real-time mode) a frame whose IMU comes later than
+// the vision's wait (derotation.imu_wait_s) is measured without it and flagged no_rotation:
+// how many that is depends on the machine's load, so that case checks that every such frame
+// was one the vision counted late, and the rest as strictly.
 #include <set>
 #include <thread>
 
@@ -18,14 +24,31 @@ using flowindi::testing::JsonNumber;
 using flowindi::testing::UniqueDomain;
 using flowindi::testing::UniqueVehicle;
 
-class VisionEstimatorProcesses : public ::testing::TestWithParam<std::string> {};
+struct Case {
+  std::string profile;
+  bool sim_time;
+};
+
+std::string Name(const Case& c) { return c.profile + (c.sim_time ? "_sim_time" : "_real_time"); }
+std::string CaseName(const ::testing::TestParamInfo<Case>& info) { return Name(info.param); }
+void PrintTo(const Case& c, std::ostream* os) { *os << Name(c); }
+
+// The n after "key=" in a node's log, or -1.
+long LogCount(const std::string& log, const std::string& key) {
+  const std::size_t at = log.find(key + "=");
+  return at == std::string::npos ? -1 : std::stol(log.substr(at + key.size() + 1));
+}
+
+class VisionEstimatorProcesses : public ::testing::TestWithParam<Case> {};
 
 TEST_P(VisionEstimatorProcesses, AnswerEveryFrameOnceWithItsStamp) {
-  const std::string profile = GetParam();
-  const std::vector<std::string> common = {"--vehicle",   UniqueVehicle("vis_" + profile),
-                                           "--domain",    std::to_string(UniqueDomain()),
-                                           "--profile",   profile,
-                                           "--log-level", "warn"};
+  const std::string& profile = GetParam().profile;
+  const bool sim_time = GetParam().sim_time;
+  std::vector<std::string> common = {"--vehicle",   UniqueVehicle("vis_" + profile),
+                                     "--domain",    std::to_string(UniqueDomain()),
+                                     "--profile",   profile,
+                                     "--log-level", "info"};
+  if (sim_time) common.push_back("--sim-time");
   const std::set<std::string> shm_before = flowindi::runtime::FastDdsShmFiles();
   // GIVEN the vision and estimator nodes, started as processes with their default configs
   std::vector<std::string> vision_args = common, estimator_args = common;
@@ -67,7 +90,15 @@ TEST_P(VisionEstimatorProcesses, AnswerEveryFrameOnceWithItsStamp) {
   EXPECT_EQ(JsonNumber(result.out, "state_out_of_order"), 0);
   // AND the black frames were flagged, the rest valid and close to the truth
   EXPECT_EQ(JsonNumber(result.out, "dark_invalid"), JsonNumber(result.out, "dark_frames"));
-  EXPECT_GE(JsonNumber(result.out, "raw_valid"), frames - 10 - 3);
+  const double no_rotation = JsonNumber(result.out, "no_rotation");
+  if (sim_time) {
+    EXPECT_EQ(no_rotation, 0);
+    EXPECT_EQ(LogCount(vision_log, "imu_late"), 0) << vision_log;
+  } else {
+    // Every frame measured without its rotation was one whose IMU came too late.
+    EXPECT_LE(no_rotation, LogCount(vision_log, "imu_late")) << vision_log;
+  }
+  EXPECT_GE(JsonNumber(result.out, "raw_valid") + no_rotation, frames - 10 - 3);
   EXPECT_GT(JsonNumber(result.out, "compared"), 300);
   EXPECT_LT(JsonNumber(result.out, "divergence_rms"), 0.02);
   EXPECT_LT(JsonNumber(result.out, "lateral_rms"), 0.03);
@@ -81,6 +112,8 @@ TEST_P(VisionEstimatorProcesses, AnswerEveryFrameOnceWithItsStamp) {
 }
 
 INSTANTIATE_TEST_SUITE_P(Profiles, VisionEstimatorProcesses,
-                         ::testing::Values("shm_udp", "shm", "udp"));
+                         ::testing::Values(Case{"shm_udp", true}, Case{"shm", true},
+                                           Case{"udp", true}, Case{"shm", false}),
+                         CaseName);
 
 }  // namespace
