@@ -10,6 +10,12 @@
         <type>SHM</type>
         <!-- room for several 307 kB frames in flight -->
         <segment_size>8388608</segment_size>
+        <!-- Messages a reader's port holds before the transport drops them (Fast DDS: 512). A
+             lockstep simulation runs several times faster than real time and does not wait for
+             the recorder; with 512, a recorder starved of CPU for a fraction of a second lost
+             hundreds of samples, reliable ones too (the writers keep only their latest), in 4
+             of 4 loaded runs of gs_landing_integration_test. With 4096: none lost in 4 of 4. -->
+        <port_queue_capacity>4096</port_queue_capacity>
       </transport_descriptor>
       <transport_descriptor>
         <transport_id>flowindi_shm_udp_udp</transport_id>
