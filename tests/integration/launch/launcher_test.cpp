@@ -103,11 +103,17 @@ void ExpectNothingLeft(const std::string& vehicle, const std::set<std::string>& 
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }
   EXPECT_TRUE(left.empty()) << left.size() << " processes of the run are still alive";
-  // Nothing unused may be left: a dry run of the cleanup finds nothing to remove.
-  std::set<std::string> keep = shm_before;
-  const std::vector<std::string> orphans = flowindi::runtime::RemoveOrphanedShm(keep);
+  // Nothing unused may be left. Under ctest -j another test's nodes may just have exited, and
+  // their files stay until that test removes them a moment later: what is still unused after
+  // 10 s is this run's.
+  std::vector<std::string> orphans = flowindi::runtime::OrphanedShm(shm_before);
+  for (int i = 0; i < 100 && !orphans.empty(); ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    orphans = flowindi::runtime::OrphanedShm(shm_before);
+  }
   EXPECT_TRUE(orphans.empty()) << orphans.size() << " orphaned shm files, e.g. "
                                << (orphans.empty() ? "" : orphans.front());
+  flowindi::runtime::RemoveOrphanedShm(shm_before);
 }
 
 TEST(Launcher, AKilledProcessIsReportedAndTheRestIsStoppedWithNothingLeft) {
