@@ -3,6 +3,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -11,6 +12,8 @@
 #include <regex>
 #include <sstream>
 #include <stdexcept>
+
+#include "flowindi/runtime/launch.h"
 
 namespace flowindi::testing {
 namespace {
@@ -145,6 +148,57 @@ std::vector<pid_t> ProcessesWith(const std::string& marker) {
     }
   }
   return pids;
+}
+
+ShmWatch::ShmWatch(Selector selects) : selects_(std::move(selects)) {
+  thread_ = std::thread([this] {
+    while (!stop_.load()) {
+      Sample();
+      std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+  });
+}
+
+ShmWatch::~ShmWatch() {
+  stop_ = true;
+  thread_.join();
+}
+
+void ShmWatch::Sample() {
+  std::set<std::string> now;
+  std::error_code error;
+  for (const auto& proc : std::filesystem::directory_iterator("/proc", error)) {
+    const std::string pid = proc.path().filename().string();
+    if (pid.empty() || !std::all_of(pid.begin(), pid.end(), ::isdigit)) continue;
+    if (std::stoi(pid) == getpid() || !selects_(proc.path())) continue;
+    runtime::AddShmFilesOf(proc.path(), &now);
+  }
+  std::lock_guard<std::mutex> lock(mutex_);
+  seen_.insert(now.begin(), now.end());
+}
+
+std::set<std::string> ShmWatch::seen() {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return seen_;
+}
+
+ShmWatch::Selector CommandLineContains(const std::string& marker) {
+  return [marker](const std::filesystem::path& proc_dir) {
+    std::ifstream in(proc_dir / "cmdline", std::ios::binary);
+    std::string cmdline((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    std::replace(cmdline.begin(), cmdline.end(), '\0', ' ');
+    return cmdline.find(marker) != std::string::npos;
+  };
+}
+
+std::vector<std::string> RemoveShmLeftBy(ShmWatch& watch) {
+  watch.Sample();
+  const std::set<std::string> used = watch.seen();
+  std::set<std::string> not_ours;
+  for (const std::string& name : runtime::FastDdsShmFiles()) {
+    if (used.count(name) == 0) not_ours.insert(name);
+  }
+  return runtime::RemoveOrphanedShm(not_ours);
 }
 
 void KeepForInspection(const std::vector<std::string>& folders) {

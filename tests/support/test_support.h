@@ -2,8 +2,13 @@
 // run in parallel on one DDS domain, temporary files.
 #pragma once
 
+#include <atomic>
+#include <filesystem>
+#include <functional>
 #include <mutex>
+#include <set>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include <sys/types.h>
@@ -73,6 +78,36 @@ class CapturedOutput {
 // Live processes (not this one) whose command line contains `marker`, e.g. a run's unique
 // vehicle name.
 std::vector<pid_t> ProcessesWith(const std::string& marker);
+
+// Samples, every 50 ms until destroyed, which shared-memory files the selected processes map
+// or hold open: the only files a test may be blamed for if they are left behind, when other
+// tests run alongside and their files come and go.
+class ShmWatch {
+ public:
+  // True for a live process, given its /proc/<pid> directory, that belongs to the test.
+  using Selector = std::function<bool(const std::filesystem::path& proc_dir)>;
+  explicit ShmWatch(Selector selects);
+  ~ShmWatch();
+  ShmWatch(const ShmWatch&) = delete;
+  ShmWatch& operator=(const ShmWatch&) = delete;
+
+  void Sample();
+  std::set<std::string> seen();
+
+ private:
+  Selector selects_;
+  std::atomic<bool> stop_{false};
+  std::mutex mutex_;
+  std::set<std::string> seen_;
+  std::thread thread_;
+};
+
+// Selects the processes whose command line contains `marker`, e.g. a run's unique vehicle.
+ShmWatch::Selector CommandLineContains(const std::string& marker);
+
+// Of the files `watch` saw in use, removes those no live process uses any more and returns
+// their names: what the test's processes left behind.
+std::vector<std::string> RemoveShmLeftBy(ShmWatch& watch);
 
 // The whole file (binary), or "" if it cannot be read.
 std::string ReadFile(const std::string& path);

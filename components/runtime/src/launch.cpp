@@ -315,8 +315,8 @@ std::set<std::string> FastDdsShmFiles() {
   return names;
 }
 
-std::vector<std::string> OrphanedShm(const std::set<std::string>& keep) {
-  std::vector<std::string> orphans;
+std::vector<std::string> RemoveOrphanedShm(const std::set<std::string>& keep) {
+  std::vector<std::string> removed;
   // The files first, then who uses them: a file that another run creates in between is then
   // either not listed or already held by its creator. The other order unlinked live segments
   // of runs starting alongside (their peers then lost samples, or crashed).
@@ -324,17 +324,10 @@ std::vector<std::string> OrphanedShm(const std::set<std::string>& keep) {
   const std::set<std::string> in_use = ShmFilesInUse();
   for (const std::string& name : candidates) {
     if (keep.count(name) != 0 || in_use.count(name) != 0) continue;
+    const std::string path = "/dev/shm/" + name;
     struct stat info {};
-    if (stat(("/dev/shm/" + name).c_str(), &info) != 0 || info.st_uid != geteuid()) continue;
-    orphans.push_back(name);
-  }
-  return orphans;
-}
-
-std::vector<std::string> RemoveOrphanedShm(const std::set<std::string>& keep) {
-  std::vector<std::string> removed;
-  for (const std::string& name : OrphanedShm(keep)) {
-    if (unlink(("/dev/shm/" + name).c_str()) == 0) removed.push_back(name);
+    if (stat(path.c_str(), &info) != 0 || info.st_uid != geteuid()) continue;
+    if (unlink(path.c_str()) == 0) removed.push_back(name);
   }
   return removed;
 }

@@ -224,59 +224,18 @@ std::string PidsIn(const std::string& netns) {
   return pids;
 }
 
-// The /dev/shm files that the processes of the given network namespaces (by inode of
-// /run/netns/<name>) map or hold open now.
-std::set<std::string> ShmFilesOfNamespaces(const std::set<ino_t>& netns_inodes) {
-  std::set<std::string> names;
-  std::error_code error;
-  for (const auto& proc : fs::directory_iterator("/proc", error)) {
-    const std::string pid = proc.path().filename().string();
-    if (!std::all_of(pid.begin(), pid.end(), ::isdigit)) continue;
+// Selects the processes of the given network namespaces (by their /run/netns/<name>).
+flowindi::testing::ShmWatch::Selector InNamespaces(const std::vector<std::string>& namespaces) {
+  std::set<ino_t> inodes;
+  for (const std::string& name : namespaces) {
+    struct stat info {};
+    if (stat(("/run/netns/" + name).c_str(), &info) == 0) inodes.insert(info.st_ino);
+  }
+  return [inodes](const fs::path& proc_dir) {
     struct stat netns {};
-    if (stat((proc.path() / "ns/net").c_str(), &netns) != 0) continue;
-    if (netns_inodes.count(netns.st_ino) == 0) continue;
-    rt::AddShmFilesOf(proc.path(), &names);
-  }
-  return names;
+    return stat((proc_dir / "ns/net").c_str(), &netns) == 0 && inodes.count(netns.st_ino) != 0;
+  };
 }
-
-// Samples, every 100 ms until destroyed, which shared-memory files the processes in the test's
-// namespaces use: the only ones the test may be blamed for if they are left behind.
-class ShmWatch {
- public:
-  explicit ShmWatch(const std::vector<std::string>& namespaces) {
-    for (const std::string& name : namespaces) {
-      struct stat info {};
-      if (stat(("/run/netns/" + name).c_str(), &info) == 0) inodes_.insert(info.st_ino);
-    }
-    thread_ = std::thread([this] {
-      while (!stop_.load()) {
-        Sample();
-        std::this_thread::sleep_for(std::chrono::milliseconds(100));
-      }
-    });
-  }
-  ~ShmWatch() {
-    stop_ = true;
-    thread_.join();
-  }
-  void Sample() {
-    const std::set<std::string> now = ShmFilesOfNamespaces(inodes_);
-    std::lock_guard<std::mutex> lock(mutex_);
-    seen_.insert(now.begin(), now.end());
-  }
-  std::set<std::string> seen() {
-    std::lock_guard<std::mutex> lock(mutex_);
-    return seen_;
-  }
-
- private:
-  std::set<ino_t> inodes_;
-  std::atomic<bool> stop_{false};
-  std::mutex mutex_;
-  std::set<std::string> seen_;
-  std::thread thread_;
-};
 
 // A "linkem: <a>-><b> received=N dropped=M forwarded=K" line of `hosts.sh down`.
 struct LinkDirection {
@@ -344,8 +303,8 @@ class MultiHost : public ::testing::Test {
     const auto up = RunCommand(HostsScript(), args, 60.0);
     ASSERT_EQ(up.exit_status, 0) << up.out << up.err;
     ASSERT_NE(up.out.find("hosts up: " + Host("sim") + "=10.77.0.1"), std::string::npos) << up.out;
-    shm_watch_ = std::make_unique<ShmWatch>(
-        std::vector<std::string>{Host("sim"), Host("veh"), Host("gs"), Host("hub")});
+    shm_watch_ = std::make_unique<flowindi::testing::ShmWatch>(
+        InNamespaces({Host("sim"), Host("veh"), Host("gs"), Host("hub")}));
   }
 
   // Stops what the test started in the namespaces, checks nothing else runs there, takes the
@@ -602,7 +561,7 @@ class MultiHost : public ::testing::Test {
   std::string mission_;
   bool hosts_up_ = false;
   std::string down_output_;
-  std::unique_ptr<ShmWatch> shm_watch_;
+  std::unique_ptr<flowindi::testing::ShmWatch> shm_watch_;
   std::set<std::string> shm_used_;  // by the test's processes, known after TakeDownHosts()
   std::unique_ptr<rt::Subprocess> discovery_server_;
   flowindi::testing::CapturedOutput discovery_output_;

@@ -94,7 +94,7 @@ shutdown_grace_s: 5
 )";
 }
 
-void ExpectNothingLeft(const std::string& vehicle, const std::set<std::string>& shm_before) {
+void ExpectNothingLeft(const std::string& vehicle, flowindi::testing::ShmWatch& shm_watch) {
   // Give init a moment to reap anything killed at the very end.
   std::vector<pid_t> left;
   for (int i = 0; i < 100; ++i) {
@@ -103,22 +103,16 @@ void ExpectNothingLeft(const std::string& vehicle, const std::set<std::string>& 
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }
   EXPECT_TRUE(left.empty()) << left.size() << " processes of the run are still alive";
-  // Nothing unused may be left. Under ctest -j another test's nodes may just have exited, and
-  // their files stay until that test removes them a moment later: what is still unused after
-  // 10 s is this run's.
-  std::vector<std::string> orphans = flowindi::runtime::OrphanedShm(shm_before);
-  for (int i = 0; i < 100 && !orphans.empty(); ++i) {
-    std::this_thread::sleep_for(std::chrono::milliseconds(100));
-    orphans = flowindi::runtime::OrphanedShm(shm_before);
-  }
+  // Nothing the run's processes used may be left unused. Only theirs: under ctest -j the files
+  // of another test's nodes that just exited stay until that test removes them.
+  const std::vector<std::string> orphans = flowindi::testing::RemoveShmLeftBy(shm_watch);
   EXPECT_TRUE(orphans.empty()) << orphans.size() << " orphaned shm files, e.g. "
                                << (orphans.empty() ? "" : orphans.front());
-  flowindi::runtime::RemoveOrphanedShm(shm_before);
 }
 
 TEST(Launcher, AKilledProcessIsReportedAndTheRestIsStoppedWithNothingLeft) {
   const std::string vehicle = flowindi::testing::UniqueVehicle("launch_kill");
-  const std::set<std::string> shm_before = flowindi::runtime::FastDdsShmFiles();
+  flowindi::testing::ShmWatch shm_watch(flowindi::testing::CommandLineContains(vehicle));
   LaunchRun run(NodesLaunchFile("STOP_ALL"), vehicle);
   // GIVEN the three nodes running and exchanging frames
   ASSERT_TRUE(run.WaitForOutput("process=monitor", 20.0)) << run.output();
@@ -148,12 +142,12 @@ TEST(Launcher, AKilledProcessIsReportedAndTheRestIsStoppedWithNothingLeft) {
   EXPECT_EQ(out.find("WARN launch kill "), std::string::npos) << out;
   // AND the shared memory the killed node left behind was removed
   EXPECT_NE(out.find("shm_cleaned"), std::string::npos) << out;
-  ExpectNothingLeft(vehicle, shm_before);
+  ExpectNothingLeft(vehicle, shm_watch);
 }
 
 TEST(Launcher, ARestartPolicyRestartsUpToItsLimitThenStopsTheRun) {
   const std::string vehicle = flowindi::testing::UniqueVehicle("launch_restart");
-  const std::set<std::string> shm_before = flowindi::runtime::FastDdsShmFiles();
+  flowindi::testing::ShmWatch shm_watch(flowindi::testing::CommandLineContains(vehicle));
   LaunchRun run(R"(
 process { name: "flaky" executable: "/bin/sh" plain: true on_exit: RESTART max_restarts: 2
           restart_delay_s: 0.1 args: "-c" args: "sleep 0.3; echo failing ${vehicle}; exit 3" }
@@ -168,12 +162,12 @@ process { name: "monitor" executable: "flowindi_health" }
   EXPECT_EQ(Count(out, "restart process=flaky"), 2u) << out;
   EXPECT_EQ(Count(out, "flaky    | failing " + vehicle), 3u) << out;
   EXPECT_NE(out.find("gave_up process=flaky restarts=2"), std::string::npos) << out;
-  ExpectNothingLeft(vehicle, shm_before);
+  ExpectNothingLeft(vehicle, shm_watch);
 }
 
 TEST(Launcher, ACompletingProcessEndsTheRunWithItsStatus) {
   const std::string vehicle = flowindi::testing::UniqueVehicle("launch_complete");
-  const std::set<std::string> shm_before = flowindi::runtime::FastDdsShmFiles();
+  flowindi::testing::ShmWatch shm_watch(flowindi::testing::CommandLineContains(vehicle));
   LaunchRun run(R"(
 variable { name: "answer" value: "0" }
 process { name: "monitor" executable: "flowindi_health" }
@@ -191,7 +185,7 @@ after { name: "report" executable: "/bin/sh" plain: true
   EXPECT_NE(out.find("job      | job for " + vehicle + " writes to "), std::string::npos) << out;
   EXPECT_NE(out.find("report   | report done"), std::string::npos) << out;
   EXPECT_NE(out.find("summary process=monitor result=\"exit status 0\""), std::string::npos) << out;
-  ExpectNothingLeft(vehicle, shm_before);
+  ExpectNothingLeft(vehicle, shm_watch);
 }
 
 TEST(Launcher, ACompletingProcessThatFailsFailsTheRun) {
@@ -209,7 +203,7 @@ process { name: "job" executable: "/bin/sh" plain: true on_exit: COMPLETE
 
 TEST(Launcher, SigtermTearsEverythingDownCleanly) {
   const std::string vehicle = flowindi::testing::UniqueVehicle("launch_term");
-  const std::set<std::string> shm_before = flowindi::runtime::FastDdsShmFiles();
+  flowindi::testing::ShmWatch shm_watch(flowindi::testing::CommandLineContains(vehicle));
   LaunchRun run(NodesLaunchFile("STOP_ALL"), vehicle);
   ASSERT_TRUE(run.WaitForOutput("process=monitor", 20.0)) << run.output();
   std::this_thread::sleep_for(std::chrono::seconds(2));
@@ -226,7 +220,7 @@ TEST(Launcher, SigtermTearsEverythingDownCleanly) {
   EXPECT_EQ(Count(out, "killed by"), 0u) << out;
   // Fast DDS 2.9 can leave a port segment behind even after clean exits (when participants
   // close at the same moment); the launcher removes it, so nothing is left either way.
-  ExpectNothingLeft(vehicle, shm_before);
+  ExpectNothingLeft(vehicle, shm_watch);
 }
 
 TEST(Launcher, ABadLaunchFileIsRefusedWithItsPosition) {

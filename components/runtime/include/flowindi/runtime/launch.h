@@ -60,11 +60,9 @@ LaunchPlan BuildLaunchPlan(const flowindi::config::LaunchFile& file,
 // data-sharing pools).
 std::set<std::string> FastDdsShmFiles();
 
-// The Fast DDS shared-memory files of this user that no live process maps or locks, among
-// those not in `keep` (files that existed before the run, which may belong to someone else).
-std::vector<std::string> OrphanedShm(const std::set<std::string>& keep);
-
-// Removes the files OrphanedShm(keep) lists. Returns the names removed.
+// Removes the Fast DDS shared-memory files that no live process maps or locks, among those
+// not in `keep` (files that existed before the run, which may belong to someone else).
+// Returns the names removed.
 std::vector<std::string> RemoveOrphanedShm(const std::set<std::string>& keep);
 
 class Launcher {
