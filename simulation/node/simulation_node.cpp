@@ -237,6 +237,7 @@ class SimulationNode {
     Await(simulator_->StampNs());
     bool answered = false;
     bool settled = false;
+    std::optional<sim::Simulator::FrameStreams> frame_zero_streams;
     while (!answered && !rt::ShutdownRequested() &&
            std::chrono::steady_clock::now() < start_deadline) {
       if (!PipelineMatched()) {
@@ -246,7 +247,11 @@ class SimulationNode {
       if (!settled) {
         WaitForDiscoveryToSettle(start_deadline);
         settled = true;
+        frame_zero_streams = simulator_->SaveFrameStreams();
       }
+      // A repeat is the same frame 0, and the noise of every later frame does not depend on
+      // how many repeats the pipeline needed to come up.
+      simulator_->RestoreFrameStreams(*frame_zero_streams);
       PublishImu(simulator_->imu(), simulator_->StampNs());
       PublishFrame();
       answered = WaitForAnswer(kFrameZeroRepeat_s);

@@ -525,4 +525,14 @@ std::optional<Eigen::Vector2d> CameraRenderer::ProjectWorldPoint(
   return params_.intrinsics.Project(in_camera);
 }
 
+CameraRenderer::NoiseState CameraRenderer::SaveNoise() const noexcept {
+  NoiseState saved;
+  std::memcpy(saved.s, noise_state_, sizeof(noise_state_));
+  return saved;
+}
+
+void CameraRenderer::RestoreNoise(const NoiseState& saved) noexcept {
+  std::memcpy(noise_state_, saved.s, sizeof(noise_state_));
+}
+
 }  // namespace flowindi::simulation

@@ -163,6 +163,18 @@ IdealFlowSample Simulator::IdealFlow() noexcept {
   return sample;
 }
 
+Simulator::FrameStreams Simulator::SaveFrameStreams() const {
+  FrameStreams saved{std::nullopt, flow_random_, sonar_};
+  if (camera_ != nullptr) saved.camera = camera_->SaveNoise();
+  return saved;
+}
+
+void Simulator::RestoreFrameStreams(const FrameStreams& saved) noexcept {
+  flow_random_ = saved.flow;
+  sonar_ = saved.sonar;
+  if (camera_ != nullptr && saved.camera) camera_->RestoreNoise(*saved.camera);
+}
+
 double Simulator::SonarRange() noexcept {
   return sonar_.Measure(state(), params_.surface);
 }

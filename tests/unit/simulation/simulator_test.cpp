@@ -294,6 +294,59 @@ TEST(Simulator, SameSeedGivesBitIdenticalRunsAndAnotherSeedDiffers) {
   EXPECT_NE(0, std::memcmp(a.data(), c.data(), a.size() * sizeof(double)));
 }
 
+// What one frame's publication draws: the image, the ideal flow and the sonar range.
+struct Published {
+  cv::Mat image;
+  IdealFlowSample flow;
+  double sonar_m = 0.0;
+};
+
+Published Publish(Simulator& sim) {
+  Published out;
+  sim.RenderFrame(out.image);
+  out.flow = sim.IdealFlow();
+  out.sonar_m = sim.SonarRange();
+  return out;
+}
+
+bool Same(const Published& a, const Published& b) {
+  return cv::countNonZero(a.image != b.image) == 0 && a.flow.flow_radps == b.flow.flow_radps &&
+         a.flow.flow_rate_radps2 == b.flow.flow_rate_radps2 && a.sonar_m == b.sonar_m;
+}
+
+TEST(Simulator, ARepeatedFrameIsTheSameFrameAndLeavesTheLaterFramesAsTheyWere) {
+  SimulatorParams p = Base(2.0);
+  p.camera_enabled = true;
+  p.camera.noise_stddev = 2.0;
+  p.texture.procedural.size_px = 256;
+  p.texture.procedural.max_radius_px = 60;
+  p.ideal_flow.enabled = true;
+  p.ideal_flow.noise_stddev_radps = 0.02;
+  p.ideal_flow.rate_noise_stddev_radps2 = 0.5;
+  // GIVEN two simulators of one seed; the second sends frame 0 three times, as lockstep does
+  // until frame 0 is answered, restoring the streams before each repeat
+  Simulator once(p), repeated(p);
+  const Published first = Publish(once);
+  const Simulator::FrameStreams saved = repeated.SaveFrameStreams();
+  std::vector<Published> repeats;
+  for (int i = 0; i < 3; ++i) {
+    repeated.RestoreFrameStreams(saved);
+    repeats.push_back(Publish(repeated));
+  }
+  // THEN every repeat is the frame sent once
+  for (const Published& r : repeats) EXPECT_TRUE(Same(first, r));
+  // AND the frames after it are the same too
+  for (int frame = 1; frame <= 3; ++frame) {
+    AdvanceFrames(once, 1);
+    AdvanceFrames(repeated, 1);
+    EXPECT_TRUE(Same(Publish(once), Publish(repeated))) << "frame " << frame;
+  }
+  // AND without the restore a repeat is a new frame 0 (the check above can fail)
+  Simulator unrestored(p);
+  const Published a = Publish(unrestored);
+  EXPECT_FALSE(Same(a, Publish(unrestored)));
+}
+
 TEST(Simulator, FinishesAfterTheDurationOrSoonAfterTouchdown) {
   SimulatorParams p = Base(0.3);
   p.end_after_touchdown_s = 0.5;

@@ -90,6 +90,14 @@ class CameraRenderer {
   std::optional<Eigen::Vector2d> ProjectWorldPoint(const VehiclePose& pose,
                                                    const Eigen::Vector3d& world_m) const noexcept;
 
+  // The noise generators' state: after RestoreNoise(saved), a frame rendered again gets the
+  // noise it got when `saved` was taken.
+  struct NoiseState {
+    std::uint64_t s[4][4];
+  };
+  NoiseState SaveNoise() const noexcept;
+  void RestoreNoise(const NoiseState& saved) noexcept;
+
   const CameraParams& params() const noexcept { return params_; }
   const Surface& surface() const noexcept { return surface_; }
   const Texture& texture() const noexcept { return texture_; }

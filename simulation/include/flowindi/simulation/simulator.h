@@ -110,6 +110,18 @@ class Simulator {
   IdealFlowSample IdealFlow() noexcept;
   // Sonar range [m] now, -1 out of range.
   double SonarRange() noexcept;
+
+  // The random streams that publishing a frame draws from: camera noise, ideal-flow noise,
+  // sonar noise. Restored before each repeat of a frame (lockstep sends frame 0 until it is
+  // answered), the repeat is the same frame, and the frames after it draw the same numbers
+  // however often it was sent.
+  struct FrameStreams {
+    std::optional<CameraRenderer::NoiseState> camera;
+    Random flow;
+    Sonar sonar;
+  };
+  FrameStreams SaveFrameStreams() const;
+  void RestoreFrameStreams(const FrameStreams& saved) noexcept;
   // A control/command, applied from now on.
   void OnCommand(const ControlCommand& command) noexcept { autopilot_.OnCommand(t_s(), command); }
 
