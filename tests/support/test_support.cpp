@@ -191,10 +191,10 @@ ShmWatch::Selector CommandLineContains(const std::string& marker) {
   };
 }
 
-std::vector<std::string> RemoveShmLeftBy(ShmWatch& watch) {
+std::vector<std::string> RemoveShmLeftBy(ShmWatch& watch, const std::set<std::string>& before) {
   watch.Sample();
   const std::set<std::string> used = watch.seen();
-  std::set<std::string> not_ours;
+  std::set<std::string> not_ours = before;
   for (const std::string& name : runtime::FastDdsShmFiles()) {
     if (used.count(name) == 0) not_ours.insert(name);
   }

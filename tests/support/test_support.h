@@ -105,9 +105,10 @@ class ShmWatch {
 // Selects the processes whose command line contains `marker`, e.g. a run's unique vehicle.
 ShmWatch::Selector CommandLineContains(const std::string& marker);
 
-// Of the files `watch` saw in use, removes those no live process uses any more and returns
+// Of the files `watch` saw in use that were not there before (`before`: Fast DDS reuses the
+// port files of a domain across runs), removes those no live process uses any more and returns
 // their names: what the test's processes left behind.
-std::vector<std::string> RemoveShmLeftBy(ShmWatch& watch);
+std::vector<std::string> RemoveShmLeftBy(ShmWatch& watch, const std::set<std::string>& before);
 
 // The whole file (binary), or "" if it cannot be read.
 std::string ReadFile(const std::string& path);

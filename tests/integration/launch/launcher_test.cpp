@@ -94,7 +94,8 @@ shutdown_grace_s: 5
 )";
 }
 
-void ExpectNothingLeft(const std::string& vehicle, flowindi::testing::ShmWatch& shm_watch) {
+void ExpectNothingLeft(const std::string& vehicle, flowindi::testing::ShmWatch& shm_watch,
+                       const std::set<std::string>& shm_before) {
   // Give init a moment to reap anything killed at the very end.
   std::vector<pid_t> left;
   for (int i = 0; i < 100; ++i) {
@@ -104,14 +105,17 @@ void ExpectNothingLeft(const std::string& vehicle, flowindi::testing::ShmWatch& 
   }
   EXPECT_TRUE(left.empty()) << left.size() << " processes of the run are still alive";
   // Nothing the run's processes used may be left unused. Only theirs: under ctest -j the files
-  // of another test's nodes that just exited stay until that test removes them.
-  const std::vector<std::string> orphans = flowindi::testing::RemoveShmLeftBy(shm_watch);
+  // of another test's nodes that just exited stay until that test removes them, and a port file
+  // of the domain that was there before the run is not the run's.
+  const std::vector<std::string> orphans =
+      flowindi::testing::RemoveShmLeftBy(shm_watch, shm_before);
   EXPECT_TRUE(orphans.empty()) << orphans.size() << " orphaned shm files, e.g. "
                                << (orphans.empty() ? "" : orphans.front());
 }
 
 TEST(Launcher, AKilledProcessIsReportedAndTheRestIsStoppedWithNothingLeft) {
   const std::string vehicle = flowindi::testing::UniqueVehicle("launch_kill");
+  const std::set<std::string> shm_before = flowindi::runtime::FastDdsShmFiles();
   flowindi::testing::ShmWatch shm_watch(flowindi::testing::CommandLineContains(vehicle));
   LaunchRun run(NodesLaunchFile("STOP_ALL"), vehicle);
   // GIVEN the three nodes running and exchanging frames
@@ -142,11 +146,12 @@ TEST(Launcher, AKilledProcessIsReportedAndTheRestIsStoppedWithNothingLeft) {
   EXPECT_EQ(out.find("WARN launch kill "), std::string::npos) << out;
   // AND the shared memory the killed node left behind was removed
   EXPECT_NE(out.find("shm_cleaned"), std::string::npos) << out;
-  ExpectNothingLeft(vehicle, shm_watch);
+  ExpectNothingLeft(vehicle, shm_watch, shm_before);
 }
 
 TEST(Launcher, ARestartPolicyRestartsUpToItsLimitThenStopsTheRun) {
   const std::string vehicle = flowindi::testing::UniqueVehicle("launch_restart");
+  const std::set<std::string> shm_before = flowindi::runtime::FastDdsShmFiles();
   flowindi::testing::ShmWatch shm_watch(flowindi::testing::CommandLineContains(vehicle));
   LaunchRun run(R"(
 process { name: "flaky" executable: "/bin/sh" plain: true on_exit: RESTART max_restarts: 2
@@ -162,11 +167,12 @@ process { name: "monitor" executable: "flowindi_health" }
   EXPECT_EQ(Count(out, "restart process=flaky"), 2u) << out;
   EXPECT_EQ(Count(out, "flaky    | failing " + vehicle), 3u) << out;
   EXPECT_NE(out.find("gave_up process=flaky restarts=2"), std::string::npos) << out;
-  ExpectNothingLeft(vehicle, shm_watch);
+  ExpectNothingLeft(vehicle, shm_watch, shm_before);
 }
 
 TEST(Launcher, ACompletingProcessEndsTheRunWithItsStatus) {
   const std::string vehicle = flowindi::testing::UniqueVehicle("launch_complete");
+  const std::set<std::string> shm_before = flowindi::runtime::FastDdsShmFiles();
   flowindi::testing::ShmWatch shm_watch(flowindi::testing::CommandLineContains(vehicle));
   LaunchRun run(R"(
 variable { name: "answer" value: "0" }
@@ -185,7 +191,7 @@ after { name: "report" executable: "/bin/sh" plain: true
   EXPECT_NE(out.find("job      | job for " + vehicle + " writes to "), std::string::npos) << out;
   EXPECT_NE(out.find("report   | report done"), std::string::npos) << out;
   EXPECT_NE(out.find("summary process=monitor result=\"exit status 0\""), std::string::npos) << out;
-  ExpectNothingLeft(vehicle, shm_watch);
+  ExpectNothingLeft(vehicle, shm_watch, shm_before);
 }
 
 TEST(Launcher, ACompletingProcessThatFailsFailsTheRun) {
@@ -203,6 +209,7 @@ process { name: "job" executable: "/bin/sh" plain: true on_exit: COMPLETE
 
 TEST(Launcher, SigtermTearsEverythingDownCleanly) {
   const std::string vehicle = flowindi::testing::UniqueVehicle("launch_term");
+  const std::set<std::string> shm_before = flowindi::runtime::FastDdsShmFiles();
   flowindi::testing::ShmWatch shm_watch(flowindi::testing::CommandLineContains(vehicle));
   LaunchRun run(NodesLaunchFile("STOP_ALL"), vehicle);
   ASSERT_TRUE(run.WaitForOutput("process=monitor", 20.0)) << run.output();
@@ -220,7 +227,7 @@ TEST(Launcher, SigtermTearsEverythingDownCleanly) {
   EXPECT_EQ(Count(out, "killed by"), 0u) << out;
   // Fast DDS 2.9 can leave a port segment behind even after clean exits (when participants
   // close at the same moment); the launcher removes it, so nothing is left either way.
-  ExpectNothingLeft(vehicle, shm_watch);
+  ExpectNothingLeft(vehicle, shm_watch, shm_before);
 }
 
 TEST(Launcher, ABadLaunchFileIsRefusedWithItsPosition) {
