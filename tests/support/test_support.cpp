@@ -139,8 +139,7 @@ std::vector<pid_t> ProcessesWith(const std::string& marker) {
   for (const auto& entry : std::filesystem::directory_iterator("/proc", error)) {
     const std::string name = entry.path().filename().string();
     if (name.empty() || !std::all_of(name.begin(), name.end(), ::isdigit)) continue;
-    std::ifstream in(entry.path() / "cmdline", std::ios::binary);
-    std::string cmdline((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    std::string cmdline = runtime::ReadProcFile(entry.path() / "cmdline");
     std::replace(cmdline.begin(), cmdline.end(), '\0', ' ');
     // A zombie has an empty command line: only live processes count.
     if (cmdline.find(marker) != std::string::npos && std::stoi(name) != getpid()) {
@@ -184,8 +183,7 @@ std::set<std::string> ShmWatch::seen() {
 
 ShmWatch::Selector CommandLineContains(const std::string& marker) {
   return [marker](const std::filesystem::path& proc_dir) {
-    std::ifstream in(proc_dir / "cmdline", std::ios::binary);
-    std::string cmdline((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    std::string cmdline = runtime::ReadProcFile(proc_dir / "cmdline");
     std::replace(cmdline.begin(), cmdline.end(), '\0', ' ');
     return cmdline.find(marker) != std::string::npos;
   };

@@ -8,6 +8,7 @@
 #include <cerrno>
 #include <cstring>
 #include <fstream>
+#include <sstream>
 #include <stdexcept>
 
 #include <sys/wait.h>
@@ -215,6 +216,25 @@ int Subprocess::Stop(std::chrono::duration<double> grace) {
   return *exit_status_;
 }
 
+std::string ReadProcFile(const std::filesystem::path& path) {
+  std::string text;
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) return text;
+  char buffer[4096];
+  for (;;) {
+    const ssize_t n = ::read(fd, buffer, sizeof buffer);
+    if (n > 0) {
+      text.append(buffer, static_cast<std::size_t>(n));
+    } else if (n < 0 && errno == EINTR) {
+      continue;
+    } else {
+      break;  // end of file, or the process is gone
+    }
+  }
+  ::close(fd);
+  return text;
+}
+
 void AddShmFilesOf(const std::filesystem::path& proc_dir, std::set<std::string>* names) {
   // Descriptors before mappings: a segment is mapped before its descriptor is closed, so a
   // process creating one as we look is caught by one or the other.
@@ -225,7 +245,7 @@ void AddShmFilesOf(const std::filesystem::path& proc_dir, std::set<std::string>*
     if (!link_error && target.parent_path() == "/dev/shm")
       names->insert(target.filename().string());
   }
-  std::ifstream maps(proc_dir / "maps");
+  std::istringstream maps(ReadProcFile(proc_dir / "maps"));
   std::string line;
   while (std::getline(maps, line)) {
     const std::size_t at = line.find("/dev/shm/");

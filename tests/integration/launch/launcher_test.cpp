@@ -123,8 +123,8 @@ TEST(Launcher, AKilledProcessIsReportedAndTheRestIsStoppedWithNothingLeft) {
   std::this_thread::sleep_for(std::chrono::seconds(3));
   pid_t pub = 0;
   for (pid_t pid : ProcessesWith(vehicle)) {
-    std::ifstream in("/proc/" + std::to_string(pid) + "/cmdline");
-    std::string cmdline((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    const std::string cmdline =
+        flowindi::runtime::ReadProcFile("/proc/" + std::to_string(pid) + "/cmdline");
     if (cmdline.find(std::string("pub") + '\0') != std::string::npos) pub = pid;
   }
   ASSERT_GT(pub, 0) << run.output();

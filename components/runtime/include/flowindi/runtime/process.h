@@ -71,6 +71,11 @@ class Subprocess {
 // Converts a waitpid() status to an exit status (128+signal for a killed process).
 int ExitStatusOf(int wait_status);
 
+// The contents of a /proc file, or what could be read of it: "" if it cannot be opened, and no
+// exception when its process ends mid-read (std::ifstream then throws std::ios_failure from
+// libstdc++'s underflow, ESRCH).
+std::string ReadProcFile(const std::filesystem::path& path);
+
 // The files under /dev/shm that one process (its /proc/<pid> directory) maps or holds open, by
 // file name; added to `names`. A process that ended meanwhile adds nothing.
 void AddShmFilesOf(const std::filesystem::path& proc_dir, std::set<std::string>* names);
