@@ -135,14 +135,13 @@ std::string CapturedOutput::Get() {
 
 std::vector<pid_t> ProcessesWith(const std::string& marker) {
   std::vector<pid_t> pids;
+  const auto has_marker = CommandLineContains(marker);
   std::error_code error;
   for (const auto& entry : std::filesystem::directory_iterator("/proc", error)) {
     const std::string name = entry.path().filename().string();
     if (name.empty() || !std::all_of(name.begin(), name.end(), ::isdigit)) continue;
-    std::string cmdline = runtime::ReadProcFile(entry.path() / "cmdline");
-    std::replace(cmdline.begin(), cmdline.end(), '\0', ' ');
     // A zombie has an empty command line: only live processes count.
-    if (cmdline.find(marker) != std::string::npos && std::stoi(name) != getpid()) {
+    if (has_marker(entry.path()) && std::stoi(name) != getpid()) {
       pids.push_back(std::stoi(name));
     }
   }

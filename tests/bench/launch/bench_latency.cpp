@@ -132,6 +132,13 @@ struct Percentiles {
   std::size_t count = 0;
 };
 
+// The q-quantile of sorted values (0 if there are none).
+double Quantile(const std::vector<double>& sorted, double q) {
+  if (sorted.empty()) return 0.0;
+  return sorted[std::min(sorted.size() - 1,
+                         static_cast<std::size_t>(q * static_cast<double>(sorted.size())))];
+}
+
 // Percentiles over the frames of `to - from`; `from` null means the frame's own stamp.
 Percentiles Summarize(const std::vector<std::int64_t>& stamps, const TimeOf& to,
                       const TimeOf* from = nullptr) {
@@ -152,12 +159,8 @@ Percentiles Summarize(const std::vector<std::int64_t>& stamps, const TimeOf& to,
   p.count = us.size();
   if (us.empty()) return p;
   std::sort(us.begin(), us.end());
-  const auto at = [&](double q) {
-    return us[std::min(us.size() - 1,
-                       static_cast<std::size_t>(q * static_cast<double>(us.size())))];
-  };
-  p.p50_us = at(0.5);
-  p.p99_us = at(0.99);
+  p.p50_us = Quantile(us, 0.5);
+  p.p99_us = Quantile(us, 0.99);
   p.max_us = us.back();
   return p;
 }
@@ -530,15 +533,8 @@ void BM_RunGaps(benchmark::State& state) {
     state.counters["gaps_per_s"] = static_cast<double>(gaps_over_20us) / run_s;
   }
   std::sort(window_lost_us.begin(), window_lost_us.end());
-  const auto at = [&](double q) {
-    return window_lost_us.empty()
-               ? 0.0
-               : window_lost_us[std::min(window_lost_us.size() - 1,
-                                         static_cast<std::size_t>(
-                                             q * static_cast<double>(window_lost_us.size())))];
-  };
-  state.counters["window_lost_p50_us"] = at(0.5);
-  state.counters["window_lost_p99_us"] = at(0.99);
+  state.counters["window_lost_p50_us"] = Quantile(window_lost_us, 0.5);
+  state.counters["window_lost_p99_us"] = Quantile(window_lost_us, 0.99);
   state.counters["max_gap_us"] = static_cast<double>(max_gap_ns) * 1e-3;
 }
 
