@@ -14,6 +14,10 @@
 // scheduler place them. The `breakdown` case also listens to flow/raw and flow/state and
 // splits the time by stage from the DDS source timestamps; those two extra readers cost the
 // vision and the estimator a second delivery each, so its total is not the headline figure.
+// Every pipeline case also counts what a frame costs the machine, over the measured frames:
+// <stage>_cpu_us, the CPU time each node's threads ran per frame (the bench's own, the
+// vehicle side, as vehicle_cpu_us), their sum cpu_per_frame_us, and timeslices_per_frame, how
+// many times one of those threads was put on a CPU per frame (Linux schedstat).
 //
 // BM_HopLatency/<profile>: one DDS hop between two processes, nothing else running (the floor
 // under each of the pipeline's hops).
@@ -22,12 +26,19 @@
 // pipeline's 90 Hz, on one core or across two: what the kernel (and a hypervisor under it)
 // charges for a wake-up from idle, the floor under everything above.
 //
+// BM_SwitchCost/one_core: what the machine charges for the pieces a DDS hop is made of, with
+// nothing else running: syscall_ns, one system call (getppid); process_hop_us and
+// thread_hop_us, one process (or thread) handing the core to another through a pipe and
+// being handed it back, per hand-over (a write, a switch, a read), processes apart and
+// threads of one process.
+//
 // BM_RunGaps/one_core: no wake-ups either, one thread reading the clock in a loop on the
 // pipeline's core for 10 s; every gap between two reads is time the core spent elsewhere
 // (interrupts, kernel threads, a hypervisor). Counters: lost_pct overall, window_lost_p50_us
 // and window_lost_p99_us (the time lost within each 1 ms window: what the machine takes out of
 // a 1 ms budget), gaps_per_s over 20 µs, max_gap_us.
 #include <sched.h>
+#include <sys/syscall.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -36,8 +47,10 @@
 #include <chrono>
 #include <cmath>
 #include <ctime>
+#include <filesystem>
 #include <iostream>
 #include <mutex>
+#include <sstream>
 #include <thread>
 #include <unordered_map>
 #include <vector>
@@ -127,6 +140,14 @@ std::int64_t RealtimeOffsetNs() {
   return best;
 }
 
+// True, with the case marked skipped, once SIGINT or SIGTERM arrived: Ctrl-C ends a run (its
+// nodes stopped, their shared memory released) instead of leaving it to finish every case.
+bool Interrupted(benchmark::State& state) {
+  if (!rt::ShutdownRequested()) return false;
+  state.SkipWithError("interrupted");
+  return true;
+}
+
 struct Percentiles {
   double p50_us = 0, p99_us = 0, max_us = 0;
   std::size_t count = 0;
@@ -165,6 +186,29 @@ Percentiles Summarize(const std::vector<std::int64_t>& stamps, const TimeOf& to,
   return p;
 }
 
+// CPU time and timeslices of all threads of one process so far, from
+// /proc/<pid>/task/*/schedstat ("run ns, wait ns, timeslices"). A thread that ended is no
+// longer counted, so take the difference over a span in which the threads live.
+struct ThreadCost {
+  std::int64_t run_ns = 0;
+  std::int64_t timeslices = 0;
+};
+ThreadCost CostOf(pid_t pid) {
+  ThreadCost cost;
+  std::error_code error;
+  const std::filesystem::path tasks = "/proc/" + std::to_string(pid) + "/task";
+  for (std::filesystem::directory_iterator it(tasks, error), end; !error && it != end;
+       it.increment(error)) {
+    std::istringstream fields(rt::ReadProcFile(it->path() / "schedstat"));
+    std::int64_t run = 0, wait = 0, slices = 0;
+    if (fields >> run >> wait >> slices) {
+      cost.run_ns += run;
+      cost.timeslices += slices;
+    }
+  }
+  return cost;
+}
+
 struct PipelineCase {
   std::string profile;
   bool one_core;   // vehicle and nodes on the last CPU only
@@ -182,6 +226,7 @@ void RunOn(const std::vector<unsigned>& cpus) {
 }
 
 void BM_PipelineLatency(benchmark::State& state, const PipelineCase& run) {
+  if (Interrupted(state)) return;
   const std::string& profile = run.profile;
   std::vector<unsigned> all_cpus;
   for (unsigned cpu = 0; cpu < rt::ConfiguredCpus(); ++cpu) all_cpus.push_back(cpu);
@@ -277,12 +322,21 @@ void BM_PipelineLatency(benchmark::State& state, const PipelineCase& run) {
   std::vector<std::int64_t> measured;
   measured.reserve(kFrames);
   std::uint64_t imu_sequence = 0;
+  // What the measured frames cost: the three nodes, then the bench itself (the vehicle side).
+  std::vector<pid_t> pids;
+  for (const auto& p : processes) pids.push_back(p->pid());
+  pids.push_back(getpid());
+  std::vector<ThreadCost> cost_before(pids.size()), cost_after(pids.size());
+  const auto take_costs = [&](std::vector<ThreadCost>* costs) {
+    for (std::size_t i = 0; i < pids.size(); ++i) (*costs)[i] = CostOf(pids[i]);
+  };
   for (auto _ : state) {
     const auto period =
         std::chrono::nanoseconds(static_cast<std::int64_t>(1e9 / (kFps * kImuPerFrame)));
     auto next = std::chrono::steady_clock::now();
-    for (int f = 0; f < kWarmupFrames + kFrames; ++f) {
+    for (int f = 0; f < kWarmupFrames + kFrames && !rt::ShutdownRequested(); ++f) {
       const std::size_t slot = static_cast<std::size_t>(f % kPeriodFrames);
+      if (f == kWarmupFrames) take_costs(&cost_before);
       for (int i = 0; i < kImuPerFrame; ++i) {
         std::this_thread::sleep_until(next);
         next += period;
@@ -314,8 +368,23 @@ void BM_PipelineLatency(benchmark::State& state, const PipelineCase& run) {
       if (f >= kWarmupFrames) measured.push_back(stamp);
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(300));  // the last replies
+    take_costs(&cost_after);
   }
   for (auto& p : processes) p->Stop(std::chrono::seconds(5));
+  if (Interrupted(state)) return;
+
+  double cpu_per_frame_us = 0.0, timeslices_per_frame = 0.0;
+  const char* const cost_names[] = {"vision", "estimator", "controller", "vehicle"};
+  for (std::size_t i = 0; i < pids.size(); ++i) {
+    const double us =
+        static_cast<double>(cost_after[i].run_ns - cost_before[i].run_ns) * 1e-3 / kFrames;
+    state.counters[std::string(cost_names[i]) + "_cpu_us"] = us;
+    cpu_per_frame_us += us;
+    timeslices_per_frame +=
+        static_cast<double>(cost_after[i].timeslices - cost_before[i].timeslices) / kFrames;
+  }
+  state.counters["cpu_per_frame_us"] = cpu_per_frame_us;
+  state.counters["timeslices_per_frame"] = timeslices_per_frame;
 
   std::lock_guard<std::mutex> lock(arrivals.mutex);
   const Percentiles command = Summarize(measured, arrivals.command);
@@ -363,6 +432,7 @@ int RunEcho(const std::string& profile, const std::string& vehicle, unsigned dom
 }
 
 void BM_HopLatency(benchmark::State& state, const std::string& profile) {
+  if (Interrupted(state)) return;
   constexpr int kPings = 3000;
   const std::string vehicle = flowindi::testing::UniqueVehicle("hop_" + profile);
   const unsigned domain = flowindi::testing::UniqueDomain();
@@ -388,7 +458,7 @@ void BM_HopLatency(benchmark::State& state, const std::string& profile) {
   std::vector<std::int64_t> sent;
   for (auto _ : state) {
     auto next = std::chrono::steady_clock::now();
-    for (int i = 0; i < kPings; ++i) {
+    for (int i = 0; i < kPings && !rt::ShutdownRequested(); ++i) {
       next += std::chrono::nanoseconds(static_cast<std::int64_t>(1e9 / kFps));
       std::this_thread::sleep_until(next);
       msg::FlowState s;
@@ -400,6 +470,7 @@ void BM_HopLatency(benchmark::State& state, const std::string& profile) {
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
   }
   echo.Stop(std::chrono::seconds(5));
+  if (Interrupted(state)) return;
   std::lock_guard<std::mutex> lock(mutex);
   const Percentiles way_there = Summarize(sent, there);
   const Percentiles way_back = Summarize(sent, back, &there);
@@ -426,6 +497,7 @@ class AffinityRestorer {
 // the wake-up took (the parent's stamp travels in the pipe). The forked child makes only
 // async-signal-safe calls. Counters: p50_us, p99_us, max_us of the one-way wake-up.
 void BM_WakeLatency(benchmark::State& state, bool same_core) {
+  if (Interrupted(state)) return;
   constexpr int kWakes = 1000;
   const unsigned last = rt::ConfiguredCpus() - 1;
   if (!same_core && last == 0) {
@@ -473,7 +545,7 @@ void BM_WakeLatency(benchmark::State& state, bool same_core) {
   TimeOf woke;
   for (auto _ : state) {
     auto next = std::chrono::steady_clock::now();
-    for (int i = 0; i < kWakes; ++i) {
+    for (int i = 0; i < kWakes && !rt::ShutdownRequested(); ++i) {
       next += std::chrono::nanoseconds(static_cast<std::int64_t>(1e9 / kFps));
       std::this_thread::sleep_until(next);
       const std::int64_t stamp = MonotonicNs();
@@ -489,6 +561,7 @@ void BM_WakeLatency(benchmark::State& state, bool same_core) {
   close(there[1]);
   close(back[0]);
   waitpid(child, nullptr, 0);
+  if (Interrupted(state)) return;
   const Percentiles wake = Summarize(stamps, woke);
   state.counters["p50_us"] = wake.p50_us;
   state.counters["p99_us"] = wake.p99_us;
@@ -496,9 +569,82 @@ void BM_WakeLatency(benchmark::State& state, bool same_core) {
   state.counters["missing"] = static_cast<double>(kWakes - static_cast<int>(wake.count));
 }
 
+// Hands the core back and forth through two pipes `kHandOvers` times: the partner (another
+// process or a thread, on the same core) reads a byte from `there` and writes it to `back`.
+// Returns the mean time per hand-over, in µs.
+constexpr int kHandOvers = 20000;
+double HandOverUs(int there_write, int back_read) {
+  const std::int64_t start = MonotonicNs();
+  char byte = 0;
+  for (int i = 0; i < kHandOvers / 2; ++i) {
+    if (write(there_write, &byte, 1) != 1 || read(back_read, &byte, 1) != 1) return -1.0;
+  }
+  return static_cast<double>(MonotonicNs() - start) * 1e-3 / kHandOvers;
+}
+void EchoBytes(int there_read, int back_write) {
+  char byte = 0;
+  while (read(there_read, &byte, 1) == 1) {
+    if (write(back_write, &byte, 1) != 1) break;
+  }
+}
+
+void BM_SwitchCost(benchmark::State& state) {
+  if (Interrupted(state)) return;
+  constexpr int kSyscalls = 200000;
+  const AffinityRestorer restore_affinity;
+  RunOn({rt::ConfiguredCpus() - 1});
+  for (auto _ : state) {
+    const std::int64_t start = MonotonicNs();
+    for (int i = 0; i < kSyscalls; ++i) syscall(SYS_getppid);
+    state.counters["syscall_ns"] = static_cast<double>(MonotonicNs() - start) / kSyscalls;
+
+    for (const bool threads : {false, true}) {
+      int there[2] = {-1, -1}, back[2] = {-1, -1};
+      if (pipe(there) != 0 || pipe(back) != 0) {
+        for (const int fd : {there[0], there[1], back[0], back[1]}) {
+          if (fd >= 0) close(fd);
+        }
+        state.SkipWithError("pipe failed");
+        return;
+      }
+      double us = -1.0;
+      if (threads) {
+        // The echo thread inherits this thread's core.
+        std::thread echo(EchoBytes, there[0], back[1]);
+        us = HandOverUs(there[1], back[0]);
+        close(there[1]);  // ends the echo's loop
+        echo.join();
+        close(there[0]);
+        close(back[0]);
+        close(back[1]);
+      } else {
+        const pid_t child = fork();
+        if (child == 0) {  // only async-signal-safe calls from here; same core as the parent
+          close(there[1]);
+          close(back[0]);
+          EchoBytes(there[0], back[1]);
+          _exit(0);
+        }
+        close(there[0]);
+        close(back[1]);
+        if (child > 0) us = HandOverUs(there[1], back[0]);
+        close(there[1]);
+        close(back[0]);
+        if (child > 0) waitpid(child, nullptr, 0);
+      }
+      if (us < 0.0) {
+        state.SkipWithError(threads ? "thread hand-over failed" : "fork or hand-over failed");
+        return;
+      }
+      state.counters[threads ? "thread_hop_us" : "process_hop_us"] = us;
+    }
+  }
+}
+
 // One thread spins on the pipeline's core, reading the clock; a gap between two reads longer
 // than a read itself is time the core gave to something else.
 void BM_RunGaps(benchmark::State& state) {
+  if (Interrupted(state)) return;
   constexpr std::int64_t kRunNs = 10'000'000'000;
   constexpr std::int64_t kWindowNs = 1'000'000;  // the pipeline's budget
   constexpr std::int64_t kGapNs = 2'000;         // a clock read takes well under this
@@ -520,6 +666,7 @@ void BM_RunGaps(benchmark::State& state) {
         max_gap_ns = std::max(max_gap_ns, gap);
         gaps_over_20us += gap > 20'000 ? 1 : 0;
       }
+      if (now >= window_end && rt::ShutdownRequested()) break;
       // A gap is charged to the window it ends in; one longer than a window fills the
       // windows it spans.
       while (now >= window_end) {
@@ -528,6 +675,7 @@ void BM_RunGaps(benchmark::State& state) {
         window_end += kWindowNs;
       }
     }
+    if (Interrupted(state)) return;
     const double run_s = static_cast<double>(previous - start) * 1e-9;
     state.counters["lost_pct"] = 100.0 * static_cast<double>(lost_ns) * 1e-9 / run_s;
     state.counters["gaps_per_s"] = static_cast<double>(gaps_over_20us) / run_s;
@@ -552,6 +700,7 @@ void RegisterCases() {
     once(benchmark::RegisterBenchmark((std::string("BM_WakeLatency/") + cores).c_str(),
                                       BM_WakeLatency, same_core));
   }
+  once(benchmark::RegisterBenchmark("BM_SwitchCost/one_core", BM_SwitchCost));
   once(benchmark::RegisterBenchmark("BM_RunGaps/one_core", BM_RunGaps));
   const std::pair<const char*, PipelineCase> pipelines[] = {
       {"shm/one_core", {"shm", true, false}},
@@ -578,5 +727,9 @@ int main(int argc, char** argv) {
   if (benchmark::ReportUnrecognizedArguments(argc, argv)) return 2;
   benchmark::RunSpecifiedBenchmarks();
   benchmark::Shutdown();
+  if (rt::ShutdownRequested()) {
+    std::cerr << "bench_latency: interrupted\n";
+    return 1;
+  }
   return 0;
 }
