@@ -363,7 +363,10 @@ const StepOutput& Controller::Step(const FlowInput& input, double now_s) noexcep
     }
     have_accepted_ = true;
     last_accepted_stamp_ns_ = input.stamp_ns;
-    last_good_time_s_ = now_s;
+    // A node clock behind the sample it reads is late (sim/clock comes on its own reader), not
+    // the sample early: the fault timeout must not count that lag as time without good input.
+    last_good_time_s_ =
+        std::isfinite(now_s) ? std::max(now_s, static_cast<double>(input.stamp_ns) * 1e-9) : now_s;
     last_flow_ = input.flow_radps;
     last_flow_rate_ = input.flow_rate_radps2;
   } else {

@@ -199,6 +199,24 @@ TEST_F(ModeMachine, AFrozenFlowStateIsHeldThenFailsafe) {
   EXPECT_TRUE(controller.last_output().command.failsafe);
 }
 
+TEST_F(ModeMachine, AClockBehindTheLastGoodSampleDoesNotShortenTheFailsafeTimeout) {
+  // GIVEN a landing whose node clock (sim/clock, on its own reader) lags its flow states by
+  // 90 ms, then catches up
+  Land();
+  for (int k = 0; k < 20; ++k) controller.Step(Sample(k), Seconds(Sample(k)) - 0.09);
+  // WHEN the estimator reports invalid flow from then on
+  int held = 0;
+  for (int k = 20; k < 100 && controller.mode() == Mode::kLand; ++k) {
+    FlowInput invalid = Sample(k);
+    invalid.valid = false;
+    if (controller.Step(invalid, Seconds(invalid)).command.mode == Mode::kLand) ++held;
+  }
+  // THEN the failsafe comes after fault_failsafe_timeout_s (0.3 s) past the last good sample,
+  // not 90 ms sooner: a clock behind a sample it reads is late, the sample is not early
+  EXPECT_EQ(controller.mode(), Mode::kFailsafe);
+  EXPECT_EQ(held, 29);
+}
+
 TEST(Faults, RepeatedValuesWithFreshStampsCountAsFrozenWhenEnabled) {
   ControllerParams params;
   params.safety.frozen_sample_limit = 10;

@@ -83,7 +83,7 @@ class Controller {
   std::int64_t last_source_stamp_ns_ = 0;
   bool have_seen_ = false;
   std::int64_t last_accepted_stamp_ns_ = 0;
-  double last_good_time_s_ = 0.0;  // now_s of the last accepted sample
+  double last_good_time_s_ = 0.0;  // now_s of the last accepted sample, at least its stamp
   Eigen::Vector3d last_flow_ = Eigen::Vector3d::Zero();
   Eigen::Vector3d last_flow_rate_ = Eigen::Vector3d::Zero();
   std::uint32_t identical_samples_ = 0;
