@@ -8,6 +8,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <mutex>
 #include <regex>
 #include <sstream>
@@ -21,6 +22,17 @@ namespace {
 std::string EnvOr(const char* name, const std::string& fallback) {
   const char* value = std::getenv(name);
   return value != nullptr && *value != '\0' ? std::string(value) : fallback;
+}
+
+// Calls `visit` with the pid and /proc/<pid> directory of every process but this one.
+void ForEachOtherProcess(const std::function<void(pid_t, const std::filesystem::path&)>& visit) {
+  std::error_code error;
+  for (const auto& entry : std::filesystem::directory_iterator("/proc", error)) {
+    const std::string name = entry.path().filename().string();
+    if (name.empty() || !std::all_of(name.begin(), name.end(), ::isdigit)) continue;
+    const pid_t pid = std::stoi(name);
+    if (pid != getpid()) visit(pid, entry.path());
+  }
 }
 
 }  // namespace
@@ -136,15 +148,10 @@ std::string CapturedOutput::Get() {
 std::vector<pid_t> ProcessesWith(const std::string& marker) {
   std::vector<pid_t> pids;
   const auto has_marker = CommandLineContains(marker);
-  std::error_code error;
-  for (const auto& entry : std::filesystem::directory_iterator("/proc", error)) {
-    const std::string name = entry.path().filename().string();
-    if (name.empty() || !std::all_of(name.begin(), name.end(), ::isdigit)) continue;
-    // A zombie has an empty command line: only live processes count.
-    if (has_marker(entry.path()) && std::stoi(name) != getpid()) {
-      pids.push_back(std::stoi(name));
-    }
-  }
+  // A zombie has an empty command line: only live processes count.
+  ForEachOtherProcess([&](pid_t pid, const std::filesystem::path& proc_dir) {
+    if (has_marker(proc_dir)) pids.push_back(pid);
+  });
   return pids;
 }
 
@@ -164,13 +171,9 @@ ShmWatch::~ShmWatch() {
 
 void ShmWatch::Sample() {
   std::set<std::string> now;
-  std::error_code error;
-  for (const auto& proc : std::filesystem::directory_iterator("/proc", error)) {
-    const std::string pid = proc.path().filename().string();
-    if (pid.empty() || !std::all_of(pid.begin(), pid.end(), ::isdigit)) continue;
-    if (std::stoi(pid) == getpid() || !selects_(proc.path())) continue;
-    runtime::AddShmFilesOf(proc.path(), &now);
-  }
+  ForEachOtherProcess([&](pid_t, const std::filesystem::path& proc_dir) {
+    if (selects_(proc_dir)) runtime::AddShmFilesOf(proc_dir, &now);
+  });
   std::lock_guard<std::mutex> lock(mutex_);
   seen_.insert(now.begin(), now.end());
 }

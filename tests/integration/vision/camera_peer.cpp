@@ -263,8 +263,9 @@ int Run(rt::Node& node, double duration_s, double timeout_s) {
       dark_to - dark_from, dark_invalid, compared,
       compared > 0 ? std::sqrt(divergence2 / compared) : -1.0,
       compared > 0 ? std::sqrt(lateral2 / (2.0 * compared)) : -1.0, 1e3 * max_processing_s,
-      frames / wall_s, reasons[msg::FLOW_INVALID_NO_ROTATION], reasons[0], reasons[1], reasons[2], reasons[3], reasons[4], reasons[5],
-      reasons[6], reasons[7], reasons[8], reasons[9]);
+      frames / wall_s, reasons[msg::FLOW_INVALID_NO_ROTATION], reasons[0], reasons[1],
+      reasons[2], reasons[3], reasons[4], reasons[5], reasons[6], reasons[7], reasons[8],
+      reasons[9]);
   std::fflush(stdout);
   return missing == 0 && raw_answered == static_cast<std::uint64_t>(frames) ? rt::kExitOk
                                                                             : rt::kExitFailure;
