@@ -49,7 +49,7 @@ target_link_libraries(flowindi_px4_msgs PUBLIC fastrtps fastcdr)
 flowindi_generated_code(flowindi_px4_msgs)
 
 flowindi_add_library(flowindi_hal_px4
-  SOURCES px4/src/px4_link.cpp
+  SOURCES px4/src/px4_link.cpp px4/src/px4_telemetry.cpp
   INCLUDE ${CMAKE_CURRENT_SOURCE_DIR}/px4/include
   DEPS flowindi_hal_core flowindi_runtime flowindi_px4_msgs)
 

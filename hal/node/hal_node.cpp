@@ -97,6 +97,7 @@ class HalNode {
     while (!rt::ShutdownRequested()) {
       const std::int64_t now_ns = hal::MonotonicNowNs();
       link_->Poll(now_ns);
+      CountRejectedTelemetry();
       ForwardImu();
       bool changed = false;
       {
@@ -183,6 +184,14 @@ class HalNode {
     }
     last_action_ = a;
     return changed;
+  }
+
+  // Telemetry the link decoded but refused (NaN, out of range, out of order) is a fault on
+  // health; the link never used it.
+  void CountRejectedTelemetry() {
+    const std::uint64_t rejected = link_->counters().rejected;
+    if (rejected > link_rejected_) node_.CountFault(rejected - link_rejected_);
+    link_rejected_ = rejected;
   }
 
   void ForwardImu() {
@@ -303,6 +312,7 @@ class HalNode {
   std::atomic<bool> camera_ok_{true};
   std::atomic<bool> stop_{false};
   std::uint64_t imu_sequence_ = 0;
+  std::uint64_t link_rejected_ = 0;
   std::uint64_t status_sequence_ = 0;
   std::uint64_t frames_ = 0;
   std::thread camera_thread_;

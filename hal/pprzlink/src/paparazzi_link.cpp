@@ -4,6 +4,7 @@
 #include <fcntl.h>
 #include <unistd.h>
 
+#include <cmath>
 #include <cstring>
 #include <limits>
 #include <stdexcept>
@@ -13,6 +14,15 @@
 
 namespace flowindi::hal {
 namespace {
+
+// Bounds of usable telemetry: beyond them a sensor or the link is broken.
+constexpr double kMaxAngle_rad = 2.0 * 3.14159265358979323846;  // [rad] Euler angles
+constexpr double kMaxRate_radps = 50.0;                         // [rad/s]
+constexpr double kMaxVoltage_V = 100.0;                         // [V]
+
+bool Within(float value, double bound) {
+  return std::isfinite(value) && std::fabs(static_cast<double>(value)) <= bound;
+}
 
 sockaddr_in MakeAddress(const std::string& address, std::uint16_t port, const char* what) {
   sockaddr_in a{};
@@ -78,12 +88,18 @@ void PaparazziLink::Poll(std::int64_t now_ns) {
   for (;;) {
     const ssize_t n = ::recv(socket_, datagram_.data(), datagram_.size(), 0);
     if (n <= 0) break;
-    for (ssize_t i = 0; i < n; ++i) {
-      if (parser_.Push(datagram_[static_cast<std::size_t>(i)])) Handle(parser_.frame(), now_ns);
-    }
+    Receive(std::span<const std::uint8_t>(datagram_.data(), static_cast<std::size_t>(n)), now_ns);
   }
+}
+
+void PaparazziLink::Receive(std::span<const std::uint8_t> datagram, std::int64_t now_ns) {
+  const std::uint64_t framing_errors_before = parser_.checksum_errors() + parser_.length_errors();
+  for (const std::uint8_t byte : datagram) {
+    if (parser_.Push(byte)) Handle(parser_.frame(), now_ns);
+  }
+  const std::uint64_t framing_errors = parser_.checksum_errors() + parser_.length_errors();
   std::lock_guard<std::mutex> lock(mutex_);
-  counters_.receive_errors = parser_.checksum_errors() + parser_.length_errors();
+  counters_.receive_errors += framing_errors - framing_errors_before;
 }
 
 void PaparazziLink::Handle(const pprz::Frame& frame, std::int64_t now_ns) {
@@ -93,18 +109,27 @@ void PaparazziLink::Handle(const pprz::Frame& frame, std::int64_t now_ns) {
   }
   std::lock_guard<std::mutex> lock(mutex_);
   bool decoded = false;
+  bool usable = true;  // false: decoded, but a value is NaN, infinite or out of range
   switch (frame.header.message_id) {
     case pprz::kMsgAttitude: {
       pprz::Attitude m;
       if ((decoded = pprz::Parse(frame.payload, &m))) {
-        FromFrd({m.phi_rad, m.theta_rad, m.psi_rad}, &attitude_rad_[0], &attitude_rad_[1],
-                &attitude_rad_[2]);
+        usable = Within(m.phi_rad, kMaxAngle_rad) && Within(m.theta_rad, kMaxAngle_rad) &&
+                 Within(m.psi_rad, kMaxAngle_rad);
+        if (usable) {
+          FromFrd({m.phi_rad, m.theta_rad, m.psi_rad}, &attitude_rad_[0], &attitude_rad_[1],
+                  &attitude_rad_[2]);
+        }
       }
       break;
     }
     case pprz::kMsgBodyRatesAccel: {
       pprz::BodyRatesAccel m;
       if ((decoded = pprz::Parse(frame.payload, &m))) {
+        usable = Within(m.p_radps, kMaxRate_radps) && Within(m.q_radps, kMaxRate_radps) &&
+                 Within(m.r_radps, kMaxRate_radps);
+      }
+      if (usable) {
         ImuSample s;
         s.stamp_ns = now_ns;
         s.gyro_radps[0] = m.p_radps;
@@ -127,19 +152,25 @@ void PaparazziLink::Handle(const pprz::Frame& frame, std::int64_t now_ns) {
     case pprz::kMsgRotorcraftFp: {
       pprz::RotorcraftFp m;
       if ((decoded = pprz::Parse(frame.payload, &m))) {
-        state_.height_m = m.up * pprz::kPositionLsb_m;
+        state_.height_m = m.up * pprz::kPositionLsb_m;  // integers: any value is in range
         state_.vertical_speed_mps = m.vup * pprz::kSpeedLsb_mps;
       }
       break;
     }
     case pprz::kMsgEnergy: {
       pprz::Energy m;
-      if ((decoded = pprz::Parse(frame.payload, &m))) state_.battery_V = m.voltage_V;
+      if ((decoded = pprz::Parse(frame.payload, &m))) {
+        usable = std::isfinite(m.voltage_V) && m.voltage_V >= 0.0F &&
+                 static_cast<double>(m.voltage_V) <= kMaxVoltage_V;
+        if (usable) state_.battery_V = m.voltage_V;
+      }
       break;
     }
     default: return;  // telemetry we do not use
   }
-  if (decoded) {
+  if (decoded && !usable) {
+    ++counters_.rejected;
+  } else if (decoded) {
     ++counters_.received;
     last_telemetry_ns_ = now_ns;
   } else {

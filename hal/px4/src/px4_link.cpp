@@ -66,70 +66,36 @@ Px4Link::Px4Link(runtime::Participant* participant, const Px4Options& options) :
   command_ = std::make_unique<runtime::Publisher<px4::VehicleCommandPubSubType>>(
       participant, Px4DdsTopic(ns, "/fmu/in/vehicle_command"), qos, &traffic_);
 
+  // Telemetry is stamped on arrival (the vehicle clock), as PX4's own stamps are its boot time.
   attitude_sub_ = std::make_unique<runtime::Subscription<px4::VehicleAttitudePubSubType>>(
       participant, Px4DdsTopic(ns, "/fmu/out/vehicle_attitude"), qos, &traffic_,
       [this](const px4::VehicleAttitude& m, const runtime::SampleMeta&) {
-        const std::array<double, 4> q = {m.q()[0], m.q()[1], m.q()[2], m.q()[3]};
         std::lock_guard<std::mutex> lock(mutex_);
-        EulerFromQuaternion(q, &attitude_frd_[0], &attitude_frd_[1], &attitude_frd_[2]);
-        attitude_rad_[0] = attitude_frd_[0];
-        attitude_rad_[1] = -attitude_frd_[1];
-        attitude_rad_[2] = -attitude_frd_[2];
-        ++counters_.received;
-        last_telemetry_ns_ = MonotonicNowNs();
+        telemetry_.OnAttitude(m, MonotonicNowNs());
       });
   sensors_sub_ = std::make_unique<runtime::Subscription<px4::SensorCombinedPubSubType>>(
       participant, Px4DdsTopic(ns, "/fmu/out/sensor_combined"), qos, &traffic_,
       [this](const px4::SensorCombined& m, const runtime::SampleMeta&) {
-        ImuSample s;
-        s.stamp_ns = MonotonicNowNs();
-        s.gyro_radps[0] = m.gyro_rad()[0];
-        s.gyro_radps[1] = -m.gyro_rad()[1];
-        s.gyro_radps[2] = -m.gyro_rad()[2];
-        s.accel_mps2[0] = m.accelerometer_m_s2()[0];
-        s.accel_mps2[1] = -m.accelerometer_m_s2()[1];
-        s.accel_mps2[2] = -m.accelerometer_m_s2()[2];
         std::lock_guard<std::mutex> lock(mutex_);
-        for (int k = 0; k < 3; ++k) s.attitude_rad[k] = attitude_rad_[k];
-        if (imu_count_ == kQueue) {
-          imu_head_ = (imu_head_ + 1) % kQueue;
-          --imu_count_;
-        }
-        imu_queue_[(imu_head_ + imu_count_) % kQueue] = s;
-        ++imu_count_;
-        ++counters_.received;
-        last_telemetry_ns_ = s.stamp_ns;
+        telemetry_.OnSensors(m, MonotonicNowNs());
       });
   odometry_sub_ = std::make_unique<runtime::Subscription<px4::VehicleOdometryPubSubType>>(
       participant, Px4DdsTopic(ns, "/fmu/out/vehicle_odometry"), qos, &traffic_,
       [this](const px4::VehicleOdometry& m, const runtime::SampleMeta&) {
         std::lock_guard<std::mutex> lock(mutex_);
-        ++counters_.received;
-        last_telemetry_ns_ = MonotonicNowNs();
-        // Velocity in NED or world FRD: "down" is index 2 either way.
-        if (m.velocity_frame() == 1 || m.velocity_frame() == 2) {
-          state_.vertical_speed_mps = -static_cast<double>(m.velocity()[2]);
-        }
-        if (m.pose_frame() == 1 || m.pose_frame() == 2) {
-          state_.height_m = -static_cast<double>(m.position()[2]);
-        }
+        telemetry_.OnOdometry(m, MonotonicNowNs());
       });
   land_sub_ = std::make_unique<runtime::Subscription<px4::VehicleLandDetectedPubSubType>>(
       participant, Px4DdsTopic(ns, "/fmu/out/vehicle_land_detected"), qos, &traffic_,
       [this](const px4::VehicleLandDetected& m, const runtime::SampleMeta&) {
         std::lock_guard<std::mutex> lock(mutex_);
-        ++counters_.received;
-        state_.landed = m.landed();
-        last_telemetry_ns_ = MonotonicNowNs();
+        telemetry_.OnLandDetected(m, MonotonicNowNs());
       });
   mode_sub_ = std::make_unique<runtime::Subscription<px4::VehicleControlModePubSubType>>(
       participant, Px4DdsTopic(ns, "/fmu/out/vehicle_control_mode"), qos, &traffic_,
       [this](const px4::VehicleControlMode& m, const runtime::SampleMeta&) {
         std::lock_guard<std::mutex> lock(mutex_);
-        ++counters_.received;
-        state_.armed = m.flag_armed();
-        offboard_enabled_ = m.flag_control_offboard_enabled();
-        last_telemetry_ns_ = MonotonicNowNs();
+        telemetry_.OnControlMode(m, MonotonicNowNs());
       });
 }
 
@@ -144,11 +110,7 @@ void Px4Link::Poll(std::int64_t) {}  // telemetry arrives on DDS threads
 
 AutopilotState Px4Link::State(std::int64_t now_ns) const {
   std::lock_guard<std::mutex> lock(mutex_);
-  AutopilotState s = state_;
-  s.link_age_s = last_telemetry_ns_ < 0 ? std::numeric_limits<double>::infinity()
-                                        : static_cast<double>(now_ns - last_telemetry_ns_) * 1e-9;
-  s.link_ok = s.link_age_s <= options_.link_timeout_s;
-  return s;
+  return telemetry_.State(now_ns, options_.link_timeout_s);
 }
 
 void Px4Link::Count(bool ok) {
@@ -189,7 +151,7 @@ bool Px4Link::StreamSetpoint(const AttitudeThrustSetpoint& setpoint, std::int64_
   double psi = 0.0;
   {
     std::lock_guard<std::mutex> lock(mutex_);
-    psi = attitude_frd_[2];  // hold the current heading: yaw is not controlled (paper §II-A)
+    psi = telemetry_.heading_frd_rad();  // hold the current heading: yaw is not controlled (paper §II-A)
   }
   const bool heartbeat = SendHeartbeat(now_ns);
   px4::VehicleAttitudeSetpoint m;
@@ -226,9 +188,9 @@ bool Px4Link::SendAttitudeThrust(const AttitudeThrustSetpoint& setpoint, std::in
     const double streamed_s = static_cast<double>(now_ns - engaged_since_ns_) * 1e-9;
     const auto repeat_ns = static_cast<std::int64_t>(options_.command_repeat_s * 1e9);
     const bool warm = streamed_s >= options_.offboard_warmup_s;
-    mode_due = warm && !offboard_enabled_ &&
+    mode_due = warm && !telemetry_.offboard_enabled() &&
                (last_mode_command_ns_ == 0 || now_ns - last_mode_command_ns_ >= repeat_ns);
-    arm_due = warm && options_.arm_on_engage && !state_.armed &&
+    arm_due = warm && options_.arm_on_engage && !telemetry_.armed() &&
               (last_arm_command_ns_ == 0 || now_ns - last_arm_command_ns_ >= repeat_ns);
     if (mode_due) last_mode_command_ns_ = now_ns;
     if (arm_due) last_arm_command_ns_ = now_ns;
@@ -253,7 +215,7 @@ bool Px4Link::SendMotorsOff(std::int64_t now_ns) {
     }
     const auto repeat_ns = static_cast<std::int64_t>(options_.command_repeat_s * 1e9);
     disarm_due =
-        last_arm_command_ns_ == 0 || (state_.armed && now_ns - last_arm_command_ns_ >= repeat_ns);
+        last_arm_command_ns_ == 0 || (telemetry_.armed() && now_ns - last_arm_command_ns_ >= repeat_ns);
     if (disarm_due) last_arm_command_ns_ = now_ns;
   }
   // Keep offboard alive with zero thrust until PX4 has disarmed, so it does not fall back to a
@@ -279,18 +241,15 @@ void Px4Link::Release(std::int64_t now_ns) {
 
 LinkCounters Px4Link::counters() const {
   std::lock_guard<std::mutex> lock(mutex_);
-  return counters_;
+  LinkCounters c = counters_;
+  c.received = telemetry_.received();
+  c.rejected = telemetry_.rejected();
+  return c;
 }
 
 std::size_t Px4Link::TakeImu(std::span<ImuSample> out) {
   std::lock_guard<std::mutex> lock(mutex_);
-  std::size_t n = 0;
-  while (n < out.size() && imu_count_ > 0) {
-    out[n++] = imu_queue_[imu_head_];
-    imu_head_ = (imu_head_ + 1) % kQueue;
-    --imu_count_;
-  }
-  return n;
+  return telemetry_.TakeImu(out);
 }
 
 std::int32_t Px4Link::matched_autopilot_readers() const {

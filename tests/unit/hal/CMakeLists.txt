@@ -6,3 +6,5 @@ flowindi_add_test(hal_px4_msgs_test LABEL hal SOURCES px4_msgs_test.cpp DEPS flo
 flowindi_add_test(hal_px4_link_test LABEL hal SOURCES px4_link_test.cpp DEPS flowindi_hal_px4 flowindi_test_support TIMEOUT 120)
 flowindi_add_test(hal_config_test LABEL hal SOURCES hal_config_test.cpp DEPS flowindi_test_support)
 add_dependencies(hal_config_test flowindi_hal flowindi_share)
+flowindi_add_test(hal_link_bad_values_test LABEL hal EXTRA_LABELS faults
+  SOURCES link_bad_values_test.cpp DEPS flowindi_pprzlink flowindi_hal_px4)

@@ -65,6 +65,7 @@ class LoopbackPx4 {
     for (std::size_t k = 0; k < 4; ++k) a.q()[k] = static_cast<float>(q[k]);
     attitude_.Publish(a);
     px4::SensorCombined s;
+    s.timestamp(sensor_timestamp_us_ += 4000);  // PX4 stamps every sample (250 Hz here)
     s.gyro_rad({0.5F, 0.25F, -0.125F});
     s.accelerometer_m_s2({0.0F, 0.0F, -9.81F});
     sensors_.Publish(s);
@@ -93,6 +94,7 @@ class LoopbackPx4 {
   rt::Subscription<px4::OffboardControlModePubSubType> offboard_;
   rt::Subscription<px4::VehicleAttitudeSetpointPubSubType> setpoints_;
   rt::Subscription<px4::VehicleCommandPubSubType> commands_;
+  std::uint64_t sensor_timestamp_us_ = 0;
   rt::Publisher<px4::VehicleAttitudePubSubType> attitude_;
   rt::Publisher<px4::SensorCombinedPubSubType> sensors_;
   rt::Publisher<px4::VehicleOdometryPubSubType> odometry_;

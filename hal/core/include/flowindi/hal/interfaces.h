@@ -115,6 +115,8 @@ struct LinkCounters {
   std::uint64_t send_errors = 0;     // messages the transport refused
   std::uint64_t received = 0;        // telemetry messages decoded
   std::uint64_t receive_errors = 0;  // frames dropped (checksum, length, unknown layout)
+  std::uint64_t rejected = 0;        // decoded but not used: NaN, infinite or out-of-range
+                                     // values, samples stamped before the last one
 };
 
 class AutopilotLink {

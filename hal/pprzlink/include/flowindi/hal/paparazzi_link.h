@@ -58,6 +58,10 @@ class PaparazziLink final : public AutopilotLink, public ImuSource {
   LinkCounters counters() const override;
   std::size_t TakeImu(std::span<ImuSample> out) override;
 
+  // Decodes one datagram of telemetry as Poll() does with what it reads from the socket (the
+  // fuzzer and the tests feed bytes here directly).
+  void Receive(std::span<const std::uint8_t> datagram, std::int64_t now_ns);
+
   // The port actually bound (useful with listen_port 0).
   std::uint16_t bound_port() const { return bound_port_; }
 

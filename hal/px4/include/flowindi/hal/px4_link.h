@@ -20,6 +20,7 @@
 #include <string>
 
 #include "flowindi/hal/interfaces.h"
+#include "flowindi/hal/px4_telemetry.h"
 #include "flowindi/runtime/participant.h"
 #include "flowindi/runtime/pubsub.h"
 
@@ -103,20 +104,12 @@ class Px4Link final : public AutopilotLink, public ImuSource {
   std::unique_ptr<runtime::Subscription<px4_msgs::msg::VehicleControlModePubSubType>> mode_sub_;
 
   mutable std::mutex mutex_;
-  LinkCounters counters_;
-  AutopilotState state_;
-  bool offboard_enabled_ = false;
-  std::int64_t last_telemetry_ns_ = -1;
-  double attitude_frd_[3] = {0, 0, 0};  // phi, theta, psi of PX4
-  double attitude_rad_[3] = {0, 0, 0};  // FlowINDI roll, pitch, yaw
+  LinkCounters counters_;  // sent and send_errors; the rest comes from telemetry_
+  Px4Telemetry telemetry_;
   Engagement engagement_ = Engagement::kReleased;
   std::int64_t engaged_since_ns_ = 0;
   std::int64_t last_mode_command_ns_ = 0;
   std::int64_t last_arm_command_ns_ = 0;
-  static constexpr std::size_t kQueue = 64;
-  std::array<ImuSample, kQueue> imu_queue_{};
-  std::size_t imu_head_ = 0;
-  std::size_t imu_count_ = 0;
 };
 
 }  // namespace flowindi::hal
