@@ -13,7 +13,7 @@ flowindi_warnings(flowindi_test_support)
 
 # tests/<kind>/<area>/CMakeLists.txt, for every area that has one.
 set(FLOWINDI_TEST_AREAS runtime controller simulation vision estimator ground_station hal launch
-  campaign)
+  campaign faults)
 if(FLOWINDI_ONBOARD_ONLY)
   # The onboard set only: no simulator, no ground station, no multi-process scenarios.
   set(FLOWINDI_TEST_AREAS runtime controller vision estimator hal)

@@ -1,0 +1,5 @@
+# The fault campaign (issue 19, label faults): processes killed, frozen and cut off in flight.
+flowindi_add_test(faults_recorder_kill_test LABEL faults EXTRA_LABELS integration
+  SOURCES recorder_kill_test.cpp
+  DEPS flowindi_gs_log flowindi_test_support TIMEOUT 120)
+add_dependencies(faults_recorder_kill_test flowindi_recorder flowindi_gs_traffic)
