@@ -11,7 +11,7 @@ Usage: deploy/fuzz.sh [--seconds N | --runs N] [--jobs N] [target...]
 Targets: pprzlink px4_msgs config flog idl_schema cdr console (default: all).
   --seconds N  fuzz each target for N seconds (default 60: the CI step)
   --runs N     fuzz each target for N executions instead (the long runs: --runs 10000000)
-  --jobs N     parallel fuzzing processes per target (default 1)
+  --jobs N     parallel fuzzing processes per target (libFuzzer -fork=N; default 1)
 New inputs found go to build-fuzz/corpus/<target>/ (not into the committed seeds). Per target
 the executions and the corpus size are printed, and summarised in build-fuzz/fuzz_summary.txt.
 TXT
@@ -60,9 +60,11 @@ for t in "${targets[@]}"; do
   log="$build/fuzz_$t.log"
   echo "== fuzzing $t (${runs:+$runs runs}${runs:-$seconds s})"
   # Leaks are reported by the sanitizer builds' tests; here a crash or a UB report is the finding.
+  parallel=()
+  [[ "$jobs" == 1 ]] || parallel=(-fork="$jobs")
   if ASAN_OPTIONS=detect_leaks=0:allocator_may_return_null=1 UBSAN_OPTIONS=print_stacktrace=1 \
-      "$build/bin/fuzz_$t" "${limit[@]}" -jobs="$jobs" -workers="$jobs" -rss_limit_mb=2048 \
-      -max_len=65536 -timeout=10 -print_final_stats=1 -artifact_prefix="$artifacts/" "${inputs[@]}" \
+      "$build/bin/fuzz_$t" "${limit[@]}" "${parallel[@]}" -rss_limit_mb=2048 -max_len=65536 \
+      -timeout=10 -print_final_stats=1 -artifact_prefix="$artifacts/" "${inputs[@]}" \
       >"$log" 2>&1; then
     status=ok
   else
@@ -70,8 +72,9 @@ for t in "${targets[@]}"; do
     failed=1
     grep -E "ERROR|SUMMARY|artifact" "$log" | head -5 >&2 || true
   fi
-  execs=$(grep -h "stat::number_of_executed_units" "$log" "$build"/fuzz-*.log 2>/dev/null \
-          | awk '{s+=$2} END {print s+0}')
+  # The executions: libFuzzer's final statistics, or with -fork the last status line's count.
+  execs=$(awk '/stat::number_of_executed_units/ {n = $2} /^#[0-9]+/ {c = substr($1, 2)}
+               END {print (n != "" ? n : c + 0)}' "$log")
   echo "$t $status executions=$execs corpus=$(ls "$work" | wc -l) log=$log" | tee -a "$summary"
 done
 exit "$failed"

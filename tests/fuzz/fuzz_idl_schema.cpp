@@ -3,6 +3,7 @@
 // payload that is then decoded by every struct the text defined. Checked: nothing crashes, a
 // text the parser refuses is reported only as std::invalid_argument, and a decoder's cells
 // match its columns.
+#include <cctype>
 #include <cstddef>
 #include <cstdint>
 #include <cstdlib>
@@ -37,7 +38,8 @@ std::vector<std::string> StructNames(std::string_view text) {
   while (i < text.size()) {
     const std::string w = word();
     if (w.empty()) {
-      if (text[i] == '}' && !scope.empty() && scope.back() != "{") scope.pop_back();
+      if (i == text.size()) break;
+      if (text[i] == '}' && !scope.empty()) scope.pop_back();
       ++i;
       continue;
     }
@@ -45,7 +47,9 @@ std::vector<std::string> StructNames(std::string_view text) {
       scope.push_back(word());
     } else if (w == "struct") {
       std::string name;
-      for (const std::string& s : scope) name += s + "::";
+      for (const std::string& s : scope) {
+        if (s != "{") name += s + "::";
+      }
       names.push_back(name + word());
       scope.push_back("{");
     }

@@ -1,6 +1,7 @@
 // Fuzz target: PX4 telemetry as it arrives over the uXRCE-DDS bridge (hal/px4). The first byte
 // picks the topic, the rest is the CDR payload (encapsulation header included) that Fast DDS
-// hands to the generated type's deserialize(); a message that decodes goes to the link's
+// hands to the generated type's deserialize() (wrapped as runtime/safe_type.h does for every
+// subscription); a message that decodes goes to the link's
 // telemetry handling. Checked: nothing crashes, and no NaN or infinity reaches the IMU samples
 // or the autopilot state the hal acts on.
 #include <cmath>
@@ -12,6 +13,7 @@
 #include <fastdds/rtps/common/SerializedPayload.h>
 
 #include "flowindi/hal/px4_telemetry.h"
+#include "flowindi/runtime/safe_type.h"
 #include "px4_msgs/msg/SensorCombinedPubSubTypes.h"
 #include "px4_msgs/msg/VehicleAttitudePubSubTypes.h"
 #include "px4_msgs/msg/VehicleControlModePubSubTypes.h"
@@ -31,7 +33,7 @@ bool Decode(const std::uint8_t* data, std::size_t size, Message* m) {
   eprosima::fastrtps::rtps::SerializedPayload_t payload(static_cast<std::uint32_t>(size));
   if (size > 0) std::memcpy(payload.data, data, size);
   payload.length = static_cast<std::uint32_t>(size);
-  PubSubType type;
+  flowindi::runtime::SafeType<PubSubType> type;  // as the link's subscriptions register it
   return type.deserialize(&payload, m);
 }
 

@@ -22,3 +22,5 @@ flowindi_add_test(runtime_launch_plan_test LABEL runtime SOURCES launch_plan_tes
   DEPS flowindi_runtime flowindi_test_support)
 flowindi_add_test(runtime_time_base_test LABEL runtime SOURCES time_base_test.cpp
   DEPS flowindi_runtime)
+flowindi_add_test(runtime_safe_type_test LABEL runtime EXTRA_LABELS faults
+  SOURCES safe_type_test.cpp DEPS flowindi_runtime)
