@@ -9,7 +9,7 @@ usage() {
 Usage: deploy/bootstrap.sh [--check] [--with-cross] [--help]
 
 Installs the Debian 12 packages FlowINDI needs (build tools, Fast DDS, Eigen, OpenCV,
-Protobuf, ODE, GoogleTest, Google Benchmark, CLI11, matplotlib, scikit-image's sample
+Protobuf, ODE, GoogleTest, Google Benchmark, clang (libFuzzer), CLI11, matplotlib, scikit-image's sample
 photographs (ground textures for the vision tests and campaigns), network tools for the
 multi-host tests, zstd, OpenSSL and nlohmann-json for MCAP files and the Foxglove bridge,
 Node.js), then the npm packages of tests/node (the MCAP reader and Foxglove's WebSocket
@@ -42,6 +42,8 @@ packages=(
   libeigen3-dev libopencv-dev libode-dev libprotobuf-dev protobuf-compiler
   # command line, tests, benchmarks
   libcli11-dev libgtest-dev libgmock-dev googletest libbenchmark-dev
+  # the fuzz targets (deploy/fuzz.sh): clang's libFuzzer
+  clang
   # line editing of the ground-station console (BSD-licensed editline)
   libedit-dev
   # analysis and plots (Debian's interpreter, not a user-installed one)
