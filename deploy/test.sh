@@ -9,7 +9,7 @@ Usage: deploy/test.sh [--sanitize address|thread] [ctest arguments...]
 Installs what is missing (deploy/bootstrap.sh), builds in ./build (FLOWINDI_BUILD_DIR) and
 runs ctest on all tests, or on those the arguments select (-L <label>, -R <regex>).
 Labels: runtime controller simulation vision estimator ground_station hal campaign integration
-hil faults.
+hil faults fuzz.
 
   --sanitize address  build in ./build-address with AddressSanitizer + UndefinedBehaviorSanitizer
                       and run the tests (without benchmarks); any report fails its test
