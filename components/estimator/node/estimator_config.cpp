@@ -21,6 +21,8 @@ FlowEstimatorParams ToParams(const flowindi::config::EstimatorConfig& config) {
   p.gate.max_jump_radps = config.gate().max_jump_radps();
   p.gate.max_rate_radps2 = config.gate().max_rate_radps2();
   p.gate.max_consecutive_rejections = config.gate().max_consecutive_rejections();
+  p.gate.persistence_window = config.gate().persistence_window();
+  p.gate.persistent_rejections = config.gate().persistent_rejections();
   p.validity.timeout_s = config.validity().timeout_s();
   p.validity.warmup_samples = config.validity().warmup_samples();
   return p;

@@ -1,5 +1,6 @@
 #include "flowindi/estimator/flow_estimator.h"
 
+#include <bit>
 #include <cmath>
 #include <sstream>
 #include <stdexcept>
@@ -69,6 +70,17 @@ void FlowEstimatorParams::Validate() const {
     throw std::invalid_argument("gate.max_consecutive_rejections must be in [1, 1000], got " +
                                 std::to_string(gate.max_consecutive_rejections));
   }
+  if (gate.persistence_window > 32) {
+    throw std::invalid_argument("gate.persistence_window must be in [0, 32], got " +
+                                std::to_string(gate.persistence_window));
+  }
+  if (gate.persistence_window > 0 &&
+      (gate.persistent_rejections < 1 || gate.persistent_rejections > gate.persistence_window)) {
+    throw std::invalid_argument(
+        "gate.persistent_rejections must be in [1, gate.persistence_window = " +
+        std::to_string(gate.persistence_window) + "], got " +
+        std::to_string(gate.persistent_rejections));
+  }
   if (!(std::isfinite(validity.timeout_s) && validity.timeout_s > 0.0 &&
         validity.timeout_s <= 10.0)) {
     throw std::invalid_argument("validity.timeout_s must be in (0, 10], got " +
@@ -95,7 +107,7 @@ FlowEstimator::FlowEstimator(const FlowEstimatorParams& params)
 void FlowEstimator::Reset() noexcept {
   running_ = false;
   valid_since_restart_ = 0;
-  consecutive_rejections_ = 0;
+  ForgetRejections();
   lateral_filter_.Clear();
   divergence_filter_.Clear();
   if (rate_filter_) rate_filter_->Clear();
@@ -111,8 +123,27 @@ void FlowEstimator::Restart(const Eigen::Vector3d& flow) noexcept {
   estimate_.flow_rate_radps2.setZero();
   running_ = true;
   valid_since_restart_ = 0;
-  consecutive_rejections_ = 0;
+  ForgetRejections();
   ++estimate_.restart_count;
+}
+
+void FlowEstimator::ForgetRejections() noexcept {
+  consecutive_rejections_ = 0;
+  rejected_above_ = 0;
+  rejected_below_ = 0;
+}
+
+bool FlowEstimator::JumpIsReal() const noexcept {
+  const FlowEstimatorParams::Gate& gate = params_.gate;
+  if (consecutive_rejections_ > gate.max_consecutive_rejections) return true;
+  if (gate.persistence_window == 0) return false;
+  const std::uint32_t window =
+      gate.persistence_window >= 32 ? ~0u : (1u << gate.persistence_window) - 1u;
+  const auto count = [window](std::uint32_t bits) {
+    return static_cast<std::uint32_t>(std::popcount(bits & window));
+  };
+  return count(rejected_above_) >= gate.persistent_rejections ||
+         count(rejected_below_) >= gate.persistent_rejections;
 }
 
 Eigen::Vector3d FlowEstimator::Predicted(double dt_s) const noexcept {
@@ -201,27 +232,28 @@ const FlowEstimate& FlowEstimator::Step(const FlowMeasurement& m) noexcept {
   Eigen::Vector3d input = m.flow_radps;
   std::array<bool, 3> measured = {true, true, true};
   if (params_.gate.enabled) {
-    const double predicted_z = Predicted(dt_s)(2);
+    const double residual = input(2) - Predicted(dt_s)(2);
     const double limit = params_.gate.max_jump_radps + params_.gate.max_rate_radps2 * dt_s;
-    if (std::abs(input(2) - predicted_z) > limit) {
+    const bool rejected = std::abs(residual) > limit;
+    rejected_above_ = (rejected_above_ << 1) | (rejected && residual > 0.0 ? 1u : 0u);
+    rejected_below_ = (rejected_below_ << 1) | (rejected && residual < 0.0 ? 1u : 0u);
+    consecutive_rejections_ = rejected ? consecutive_rejections_ + 1 : 0;
+    if (rejected) {
       ++out.rejected_count;
-      ++consecutive_rejections_;
       out.rejected = true;
-      if (consecutive_rejections_ > params_.gate.max_consecutive_rejections) {
+      if (JumpIsReal()) {
         // Persistent: the divergence really changed (e.g. a step in the terrain).
         divergence_filter_.Reset(input.tail<1>());
         kalman_.ResetChannel(2, input(2));
         estimate_.flow_radps(2) = input(2);
         estimate_.flow_rate_radps2(2) = 0.0;
-        consecutive_rejections_ = 0;
+        ForgetRejections();
         valid_since_restart_ = 0;
         ++out.restart_count;
       } else {
-        input(2) = predicted_z;
+        input(2) = Predicted(dt_s)(2);
         measured[2] = false;
       }
-    } else {
-      consecutive_rejections_ = 0;
     }
   }
 

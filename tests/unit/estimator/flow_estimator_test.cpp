@@ -288,6 +288,60 @@ TEST(FlowEstimator, GateAcceptsAPersistentJump) {
   EXPECT_NEAR(estimator.estimate().flow_radps(2), -1.1, 1e-9);
 }
 
+// A real change seen through noisy frames: the raw divergence jumps from -0.1 to +1.0 rad/s
+// (the ground falls away under the vehicle), but every third frame happens to read close to
+// the old value. Returns the frames it took the estimate to follow (0: never, within 60).
+int FramesToFollowANoisyStep(const FlowEstimatorParams& params) {
+  FlowEstimator estimator(params);
+  double t = 0.0;
+  for (int k = 0; k < 90; ++k, t += kDt) estimator.Step(Valid(t, Eigen::Vector3d(0, 0, -0.1)));
+  for (int k = 1; k <= 60; ++k, t += kDt) {
+    const double raw = k % 3 == 0 ? 0.3 : 1.0;  // 0.3 is within the gate of -0.1
+    const FlowEstimate& e = estimator.Step(Valid(t, Eigen::Vector3d(0, 0, raw)));
+    if (e.flow_radps(2) > 0.5) return k;
+  }
+  return 0;
+}
+
+TEST(FlowEstimator, PersistenceGateFollowsAChangeThatNoiseLetsThroughNowAndThen) {
+  // GIVEN the default gate (10 rejections in a row), and one that also accepts 4 same-side
+  // rejections within the last 6 samples
+  FlowEstimatorParams consecutive;
+  FlowEstimatorParams persistent;
+  persistent.gate.persistence_window = 6;
+  persistent.gate.persistent_rejections = 4;
+  // WHEN the divergence steps and stays, every third frame reading within the gate
+  const int by_consecutive = FramesToFollowANoisyStep(consecutive);
+  const int by_persistence = FramesToFollowANoisyStep(persistent);
+  // THEN the consecutive count, restarted by every third frame, never gets there: the
+  // estimate is held at the old value while the vehicle's divergence is 1 rad/s. The
+  // persistence rule follows on the 5th frame (4 of the first 5 rejected above).
+  EXPECT_EQ(by_consecutive, 0);
+  EXPECT_EQ(by_persistence, 5);
+}
+
+TEST(FlowEstimator, PersistenceGateStillRejectsSpikesOnBothSides) {
+  // GIVEN the persistence gate, 4 same-side rejections of 6
+  FlowEstimatorParams params;
+  params.gate.persistence_window = 6;
+  params.gate.persistent_rejections = 4;
+  FlowEstimator estimator(params);
+  double t = 0.0;
+  for (int k = 0; k < 90; ++k, t += kDt) estimator.Step(Valid(t, Eigen::Vector3d(0, 0, -0.2)));
+  // WHEN bad frame pairs spike the divergence 1 rad/s up and down, alternately, 3 of every 6
+  std::uint32_t rejected = 0;
+  for (int k = 0; k < 60; ++k, t += kDt) {
+    const double raw = k % 2 == 0 ? -0.2 : (k % 4 == 1 ? 0.8 : -1.2);
+    const FlowEstimate& e = estimator.Step(Valid(t, Eigen::Vector3d(0, 0, raw)));
+    rejected += e.rejected ? 1u : 0u;
+    // THEN no spike is ever taken for a change: the estimate stays at -0.2
+    ASSERT_NEAR(e.flow_radps(2), -0.2, 1e-6) << "frame " << k;
+    ASSERT_TRUE(e.valid) << "frame " << k;
+  }
+  EXPECT_EQ(rejected, 30u);
+  EXPECT_EQ(estimator.estimate().restart_count, 1u);  // the first sample's start only
+}
+
 TEST(FlowEstimator, ANonFiniteSampleIsNeverUsed) {
   FlowEstimator estimator{FlowEstimatorParams()};
   double t = 0.0;
@@ -357,6 +411,13 @@ TEST(FlowEstimatorParams, ValidationNamesTheField) {
             "validity.warmup_samples must be in [2, 1000], got 1");
   EXPECT_EQ(message([](FlowEstimatorParams* p) { p->gate.max_jump_radps = std::nan(""); }),
             "gate.max_jump_radps must be finite and > 0, got nan");
+  EXPECT_EQ(message([](FlowEstimatorParams* p) { p->gate.persistence_window = 33; }),
+            "gate.persistence_window must be in [0, 32], got 33");
+  EXPECT_EQ(message([](FlowEstimatorParams* p) {
+              p->gate.persistence_window = 6;
+              p->gate.persistent_rejections = 7;
+            }),
+            "gate.persistent_rejections must be in [1, gate.persistence_window = 6], got 7");
   EXPECT_EQ(message([](FlowEstimatorParams*) {}), "");
   FlowEstimatorParams bad;
   bad.derivative.kalman_divergence_measurement_noise_radps = 0.0;

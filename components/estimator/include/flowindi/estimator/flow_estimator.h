@@ -11,7 +11,11 @@
 //  3. gate: a divergence that jumps further from the prediction than gate.max_jump_radps +
 //     gate.max_rate_radps2 * dt is rejected (counted, replaced by the prediction); after
 //     gate.max_consecutive_rejections in a row the jump is taken as real and the divergence
-//     channel restarts there;
+//     channel restarts there; with gate.persistence_window set, also once
+//     gate.persistent_rejections of the last persistence_window samples were rejected on the
+//     same side of the prediction, however many accepted ones came between: a real change
+//     keeps its side while the noise on it lets a sample through now and then, a spike does
+//     not;
 //  4. filtering and derivative: a second-order prewarped Butterworth low-pass per channel and
 //     the difference of its output (default: y and y-dot share the Butterworth's delay, which
 //     the controller reproduces on u with the same filter), or a Kalman filter on
@@ -63,6 +67,9 @@ struct FlowEstimatorParams {
     double max_jump_radps = 0.5;                    // [rad/s] beyond the rate limit
     double max_rate_radps2 = 5.0;                   // [rad/s^2] plausible |d theta_z / dt|
     std::uint32_t max_consecutive_rejections = 10;  // then the jump is accepted
+    std::uint32_t persistence_window = 0;           // [samples] in [0, 32]; 0: off
+    std::uint32_t persistent_rejections = 0;        // same-side rejections in the window, then
+                                                    // the jump is accepted; in [1, window]
     bool operator==(const Gate&) const = default;
   } gate;
   struct Validity {
@@ -118,6 +125,9 @@ class FlowEstimator {
   void Filter(const Eigen::Vector3d& input, double dt_s,
               const std::array<bool, 3>& measured) noexcept;
   Eigen::Vector3d Predicted(double dt_s) const noexcept;
+  // The gate's verdict on the rejections so far: the jump is real (step 3).
+  bool JumpIsReal() const noexcept;
+  void ForgetRejections() noexcept;
 
   FlowEstimatorParams params_;
   ButterworthLowPass<2> lateral_filter_;
@@ -133,6 +143,9 @@ class FlowEstimator {
   double last_valid_stamp_s_ = 0.0;
   std::uint32_t valid_since_restart_ = 0;
   std::uint32_t consecutive_rejections_ = 0;
+  // The gate's last samples, newest in bit 0: rejected above / below the prediction.
+  std::uint32_t rejected_above_ = 0;
+  std::uint32_t rejected_below_ = 0;
 };
 
 }  // namespace flowindi::estimator
