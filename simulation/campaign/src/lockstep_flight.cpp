@@ -205,6 +205,7 @@ FlightRecord FlyLockstep(const FlightSetup& setup,
         sample.flow_valid = raw.valid;
         sample.inliers = raw.inliers;
         sample.spread_px = raw.spread_px;
+        sample.raw_flow_radps = raw.flow_radps;
         have_frame = true;
         previous_frame_ns = stamp;
         pipeline->PrepareNextFrame();

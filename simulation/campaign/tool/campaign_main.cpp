@@ -36,12 +36,12 @@ void WriteFrames(const fc::FlightRecord& record, const std::string& path) {
                "t_s,stepped,mode,faults,flow_x,flow_y,flow_z,setpoint_x,setpoint_y,setpoint_z,"
                "pitch_rad,roll_rad,thrust_N,gdagger_xx,gdagger_yy,gdagger_zz,height_estimate_m,"
                "height_m,vz_rel_mps,true_flow_x,true_flow_y,true_flow_z,true_gdagger_zz,contact,"
-               "flow_valid,inliers,spread_px\n");
+               "flow_valid,inliers,spread_px,raw_flow_x,raw_flow_y,raw_flow_z\n");
   for (const fc::FrameSample& f : record.frames) {
     const double g_zz = f.G[8];
     std::fprintf(file,
                  "%.6f,%d,%u,%u,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,"
-                 "%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%d,%d,%u,%.4g\n",
+                 "%.6g,%.6g,%.6g,%.6g,%.6g,%.6g,%d,%d,%u,%.4g,%.6g,%.6g,%.6g\n",
                  static_cast<double>(f.stamp_ns) * 1e-9, f.stepped ? 1 : 0, f.mode, f.faults,
                  f.flow_radps.x(), f.flow_radps.y(), f.flow_radps.z(), f.setpoint_radps.x(),
                  f.setpoint_radps.y(), f.setpoint_radps.z(), f.command.x(), f.command.y(),
@@ -49,7 +49,8 @@ void WriteFrames(const fc::FlightRecord& record, const std::string& path) {
                  f.effectiveness_inverse[8], f.height_estimate_m, f.height_m,
                  f.velocity_mps.z() - f.platform_velocity_mps.z(), f.true_flow_radps.x(),
                  f.true_flow_radps.y(), f.true_flow_radps.z(), g_zz != 0.0 ? 1.0 / g_zz : 0.0,
-                 f.contact ? 1 : 0, f.flow_valid ? 1 : 0, f.inliers, f.spread_px);
+                 f.contact ? 1 : 0, f.flow_valid ? 1 : 0, f.inliers, f.spread_px,
+                 f.raw_flow_radps.x(), f.raw_flow_radps.y(), f.raw_flow_radps.z());
   }
   std::fclose(file);
 }
@@ -131,14 +132,16 @@ int main(int argc, char** argv) {
                  "one of the same campaign is resumed");
   cli.add_option("-j,--jobs", jobs, "Worker processes (default 2)")->check(CLI::Range(1, 256));
   cli.add_flag("--restart", restart, "Forget the runs already in the output folder");
-  cli.add_option("--filter", filter, "Fly only the runs whose id matches this regex "
-                                     "(<scenario>/<controller>/<set>/<seed>)");
+  cli.add_option("--filter", filter,
+                 "Fly only the runs whose id matches this regex "
+                 "(<scenario>/<controller>/<set>/<seed>)");
   cli.add_flag("--no-plots", no_plots, "Do not draw the plots");
   cli.add_option("--min-success-rate", min_success_rate,
                  "Exit 1 if any scenario/controller/set succeeds in fewer of its runs than this")
       ->check(CLI::Range(0.0, 1.0));
-  cli.add_flag("--list-parameters", list_parameters, "List the parameters a perturbation can "
-                                                     "draw, and exit");
+  cli.add_flag("--list-parameters", list_parameters,
+               "List the parameters a perturbation can "
+               "draw, and exit");
   cli.add_flag("--list-runs", list_runs, "List the campaign's run ids, and exit");
   cli.add_option("--run", run_id, "Fly this one run here and print its figures");
   cli.add_option("--truth-log", truth_log, "With --run: write its truth log (CSV) to this file");

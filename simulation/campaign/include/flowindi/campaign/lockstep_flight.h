@@ -59,6 +59,7 @@ struct FrameSample {
   bool flow_valid = false;
   std::uint32_t inliers = 0;
   double spread_px = 0.0;
+  Eigen::Vector3d raw_flow_radps = Eigen::Vector3d::Zero();  // the vision's, before the estimator
   // sim/truth
   double height_m = 0.0;
   Eigen::Vector3d velocity_mps = Eigen::Vector3d::Zero();
