@@ -265,9 +265,10 @@ TEST(FlowEstimator, GateRejectsADivergenceSpikeButNotTheLateralFlow) {
 }
 
 TEST(FlowEstimator, GateAcceptsAPersistentJump) {
-  // GIVEN a gate that gives up after 3 rejections
+  // GIVEN a gate that gives up after 3 rejections in a row
   FlowEstimatorParams params;
   params.gate.max_consecutive_rejections = 3;
+  params.gate.persistence_window = 0;
   FlowEstimator estimator(params);
   double t = 0.0;
   for (int k = 0; k < 90; ++k, t += kDt) estimator.Step(Valid(t, Eigen::Vector3d(0, 0, -0.1)));
@@ -304,12 +305,13 @@ int FramesToFollowANoisyStep(const FlowEstimatorParams& params) {
 }
 
 TEST(FlowEstimator, PersistenceGateFollowsAChangeThatNoiseLetsThroughNowAndThen) {
-  // GIVEN the default gate (10 rejections in a row), and one that also accepts 4 same-side
-  // rejections within the last 6 samples
+  // GIVEN a gate that counts only rejections in a row (10), and the default, which also
+  // accepts 4 same-side rejections within the last 6 samples
   FlowEstimatorParams consecutive;
+  consecutive.gate.persistence_window = 0;
   FlowEstimatorParams persistent;
-  persistent.gate.persistence_window = 6;
-  persistent.gate.persistent_rejections = 4;
+  ASSERT_EQ(persistent.gate.persistence_window, 6u);
+  ASSERT_EQ(persistent.gate.persistent_rejections, 4u);
   // WHEN the divergence steps and stays, every third frame reading within the gate
   const int by_consecutive = FramesToFollowANoisyStep(consecutive);
   const int by_persistence = FramesToFollowANoisyStep(persistent);
@@ -321,11 +323,8 @@ TEST(FlowEstimator, PersistenceGateFollowsAChangeThatNoiseLetsThroughNowAndThen)
 }
 
 TEST(FlowEstimator, PersistenceGateStillRejectsSpikesOnBothSides) {
-  // GIVEN the persistence gate, 4 same-side rejections of 6
-  FlowEstimatorParams params;
-  params.gate.persistence_window = 6;
-  params.gate.persistent_rejections = 4;
-  FlowEstimator estimator(params);
+  // GIVEN the default persistence gate, 4 same-side rejections of 6
+  FlowEstimator estimator{FlowEstimatorParams()};
   double t = 0.0;
   for (int k = 0; k < 90; ++k, t += kDt) estimator.Step(Valid(t, Eigen::Vector3d(0, 0, -0.2)));
   // WHEN bad frame pairs spike the divergence 1 rad/s up and down, alternately, 3 of every 6

@@ -67,8 +67,8 @@ struct FlowEstimatorParams {
     double max_jump_radps = 0.5;                    // [rad/s] beyond the rate limit
     double max_rate_radps2 = 5.0;                   // [rad/s^2] plausible |d theta_z / dt|
     std::uint32_t max_consecutive_rejections = 10;  // then the jump is accepted
-    std::uint32_t persistence_window = 0;           // [samples] in [0, 32]; 0: off
-    std::uint32_t persistent_rejections = 0;        // same-side rejections in the window, then
+    std::uint32_t persistence_window = 6;           // [samples] in [0, 32]; 0: off
+    std::uint32_t persistent_rejections = 4;        // same-side rejections in the window, then
                                                     // the jump is accepted; in [1, window]
     bool operator==(const Gate&) const = default;
   } gate;
