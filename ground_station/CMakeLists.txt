@@ -19,7 +19,8 @@ flowindi_add_library(flowindi_gs_console
     console/src/console_commands.cpp
     console/src/console_status.cpp
     console/src/console_session.cpp
-  INCLUDE ${CMAKE_CURRENT_SOURCE_DIR}/console/include)
+  INCLUDE ${CMAKE_CURRENT_SOURCE_DIR}/console/include
+  DEPS flowindi_modes)
 
 # The parts that meet the bus: the recorder and this build's topic/type catalogue.
 flowindi_add_library(flowindi_gs_bus

@@ -17,7 +17,7 @@ flowindi_add_library(flowindi_hal_core
     core/src/thrust_calibration.cpp
     core/src/vehicle_clock.cpp
   INCLUDE ${CMAKE_CURRENT_SOURCE_DIR}/core/include
-  DEPS flowindi_failsafe opencv_core)
+  DEPS flowindi_failsafe flowindi_modes opencv_core)
 
 flowindi_add_library(flowindi_pprzlink
   SOURCES

@@ -29,6 +29,11 @@ add_custom_command(
   COMMENT "embedding IDL text"
   VERBATIM)
 
+# The controller's modes (controller_mode.h): the values of Telemetry.idl's CONTROLLER_MODE_*,
+# header only and without Fast DDS, for the cores that carry a mode.
+add_library(flowindi_modes INTERFACE)
+target_include_directories(flowindi_modes INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/include)
+
 add_library(flowindi_msgs STATIC ${msg_sources} ${idl_text_cpp})
 target_include_directories(flowindi_msgs SYSTEM PUBLIC ${idl_out})
 target_include_directories(flowindi_msgs PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)

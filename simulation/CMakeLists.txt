@@ -25,7 +25,7 @@ flowindi_add_library(flowindi_sim_core
     src/truth_log.cpp
     src/vehicle.cpp
   INCLUDE ${CMAKE_CURRENT_SOURCE_DIR}/include
-  DEPS flowindi_sim_render flowindi_failsafe Eigen3::Eigen
+  DEPS flowindi_sim_render flowindi_failsafe flowindi_modes Eigen3::Eigen
   PRIVATE_DEPS PkgConfig::ODE)
 
 # Scenario files (SimulationConfig) to the Simulator's params: the node, tests and benchmarks.

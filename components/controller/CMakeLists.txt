@@ -8,7 +8,7 @@ flowindi_add_library(flowindi_controller_core
     src/controller.cpp
     src/params.cpp
   INCLUDE ${CMAKE_CURRENT_SOURCE_DIR}/include
-  DEPS Eigen3::Eigen flowindi_estimator_core)
+  DEPS Eigen3::Eigen flowindi_estimator_core flowindi_modes)
 
 # The paper's model and the closed loop that flies the core on it (tests, benchmarks, batch).
 flowindi_add_library(flowindi_controller_reference

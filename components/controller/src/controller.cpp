@@ -29,19 +29,6 @@ bool BitIdentical(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
 
 }  // namespace
 
-const char* ModeName(Mode mode) {
-  switch (mode) {
-    case Mode::kIdle: return "idle";
-    case Mode::kHover: return "hover";
-    case Mode::kTrack: return "track";
-    case Mode::kLand: return "land";
-    case Mode::kTouchdown: return "touchdown";
-    case Mode::kDisarmed: return "disarmed";
-    case Mode::kFailsafe: return "failsafe";
-  }
-  return "unknown";
-}
-
 const char* VariantName(Variant variant) {
   switch (variant) {
     case Variant::kProposedInverse: return "proposed";

@@ -9,12 +9,9 @@
 namespace flowindi::ground_station {
 namespace {
 
-constexpr std::array<std::string_view, 7> kModeNames = {"idle",      "hover",    "track",   "land",
-                                                        "touchdown", "disarmed", "failsafe"};
-
 constexpr std::array<std::string_view, 15> kCommandWords = {
-    "arm",   "disarm", "hover", "land", "track", "set",  "abort", "reset",
-    "status", "wait",  "sleep", "at",   "help",  "quit", "exit"};
+    "arm",    "disarm", "hover", "land", "track", "set",  "abort", "reset",
+    "status", "wait",   "sleep", "at",   "help",  "quit", "exit"};
 
 struct HelpEntry {
   std::string_view name;
@@ -187,18 +184,6 @@ ParseResult ParseWait(const std::vector<std::string_view>& words, const ConsoleL
 
 }  // namespace
 
-std::string_view ModeName(ControllerMode mode) {
-  const auto index = static_cast<std::size_t>(mode);
-  return index < kModeNames.size() ? kModeNames[index] : "unknown";
-}
-
-std::optional<ControllerMode> ParseModeName(std::string_view name) {
-  for (std::size_t i = 0; i < kModeNames.size(); ++i) {
-    if (kModeNames[i] == name) return static_cast<ControllerMode>(i);
-  }
-  return std::nullopt;
-}
-
 std::string_view ModeRequestName(ModeRequest request) {
   switch (request) {
     case ModeRequest::kNone: return "none";
@@ -361,7 +346,8 @@ ParseResult ParseCommand(std::string_view line, const ConsoleLimits& limits) {
     const std::optional<double> t = Number(words[1], "at: time", &error);
     if (!t) return Fail(error);
     if (*t < 0.0 || *t > 86400.0) return Fail("at: " + Format(*t) + " s is outside [0, 86400]");
-    const std::string_view rest = line.substr(static_cast<std::size_t>(words[2].data() - line.data()));
+    const std::string_view rest =
+        line.substr(static_cast<std::size_t>(words[2].data() - line.data()));
     ParseResult inner = ParseCommand(rest, limits);
     if (!inner.command) return Fail("at: " + inner.error);
     if (!ToSetpoint(*inner.command, {})) {

@@ -18,19 +18,12 @@
 
 #include "flowindi/hal/failsafe.h"
 #include "flowindi/simulation/physics.h"
+#include "flowindi_msgs/controller_mode.h"
 
 namespace flowindi::simulation {
 
-// Values equal CONTROLLER_MODE_* of Telemetry.idl.
-enum class ControllerMode : std::uint8_t {
-  kIdle = 0,
-  kHover = 1,
-  kTrack = 2,
-  kLand = 3,
-  kTouchdown = 4,
-  kDisarmed = 5,
-  kFailsafe = 6,
-};
+// ControlCommand.mode: the controller's modes (flowindi_msgs/controller_mode.h).
+using ControllerMode = flowindi::ControllerMode;
 
 // One control/command as the autopilot receives it.
 struct ControlCommand {

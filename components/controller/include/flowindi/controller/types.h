@@ -7,6 +7,8 @@
 
 #include <Eigen/Core>
 
+#include "flowindi_msgs/controller_mode.h"
+
 namespace flowindi::controller {
 
 // Which matrix the recursive least squares identifies (DESIGN.md §5).
@@ -24,22 +26,11 @@ enum class Law : std::uint8_t {
   kAdaptiveGain = 3,  // PID whose gains follow a gauged height, after Ho et al. 2018
 };
 
-enum class Mode : std::uint8_t {
-  kIdle = 0,       // not in control: the autopilot holds level, zero vertical speed
-  kHover = 1,      // theta* = 0
-  kTrack = 2,      // any theta*
-  kLand = 3,       // theta_z* < 0
-  kTouchdown = 4,  // landed or low-height shutdown: motors off
-  kDisarmed = 5,   // motors off
-  kFailsafe = 6,   // the autopilot's own failsafe has control (level, bounded descent)
-};
+// The modes, their values and names: flowindi_msgs/controller_mode.h, for every component.
+using Mode = flowindi::ControllerMode;
+using flowindi::IsEngaged;
+using flowindi::ModeName;
 
-// True in the modes where the controller flies the vehicle.
-constexpr bool IsEngaged(Mode mode) {
-  return mode == Mode::kHover || mode == Mode::kTrack || mode == Mode::kLand;
-}
-
-const char* ModeName(Mode mode);
 const char* VariantName(Variant variant);
 const char* LawName(Law law);
 

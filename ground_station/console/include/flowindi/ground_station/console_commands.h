@@ -18,6 +18,8 @@
 #include <string>
 #include <string_view>
 
+#include "flowindi_msgs/controller_mode.h"
+
 namespace flowindi::ground_station {
 
 // Mode requests of Setpoint.idl (MODE_REQUEST_*), repeated here so the core needs no DDS types.
@@ -32,19 +34,11 @@ enum class ModeRequest : std::uint8_t {
   kReset = 7,
 };
 
-// Controller modes of Telemetry.idl (CONTROLLER_MODE_*).
-enum class ControllerMode : std::uint8_t {
-  kIdle = 0,
-  kHover = 1,
-  kTrack = 2,
-  kLand = 3,
-  kTouchdown = 4,
-  kDisarmed = 5,
-  kFailsafe = 6,
-};
-
-std::string_view ModeName(ControllerMode mode);
-std::optional<ControllerMode> ParseModeName(std::string_view name);
+// The controller's modes, their names as `wait mode <name>` spells them
+// (flowindi_msgs/controller_mode.h).
+using ControllerMode = flowindi::ControllerMode;
+using flowindi::ModeName;
+using flowindi::ParseModeName;
 std::string_view ModeRequestName(ModeRequest request);
 
 // Ranges a console accepts, from ConsoleConfig.

@@ -20,19 +20,12 @@
 #include "flowindi/hal/failsafe.h"
 #include "flowindi/hal/interfaces.h"
 #include "flowindi/hal/thrust_calibration.h"
+#include "flowindi_msgs/controller_mode.h"
 
 namespace flowindi::hal {
 
-// Values equal CONTROLLER_MODE_* of Telemetry.idl (used by Command.mode).
-enum class ControllerMode : std::uint8_t {
-  kIdle = 0,
-  kHover = 1,
-  kTrack = 2,
-  kLand = 3,
-  kTouchdown = 4,
-  kDisarmed = 5,
-  kFailsafe = 6,
-};
+// Command.mode: the controller's modes (flowindi_msgs/controller_mode.h).
+using ControllerMode = flowindi::ControllerMode;
 
 struct ArbiterParams {
   FailsafeParams failsafe;
