@@ -22,6 +22,7 @@ SOURCE_DIR = os.environ.get("FLOWINDI_SOURCE_DIR", os.path.join(os.path.dirname(
 BIN_DIR = os.environ.get("FLOWINDI_BIN_DIR", "")
 sys.path.insert(0, os.path.join(SOURCE_DIR, "ground_station", "analysis"))
 
+import flowindi_analysis  # noqa: E402
 from flowindi_analysis import flight_data, plots, report, success  # noqa: E402
 
 MASS_KG = 1.2
@@ -235,6 +236,38 @@ class ReportCommand(unittest.TestCase):
                                  "--check-flight", "--no-plots", "--success", strict,
                                  "--max-touchdown-speed", "5")
             self.assertEqual(done.returncode, 0, done.stderr)
+
+
+class ModesMatchTheWireContract(unittest.TestCase):
+    """The Python side keeps its own copy of the controller's modes; the C++ components share
+    flowindi_msgs/controller_mode.h. Both must say what Telemetry.idl says."""
+
+    def idl_modes(self):
+        import re
+        with open(os.path.join(SOURCE_DIR, "idl", "flowindi_msgs", "msg", "Telemetry.idl")) as f:
+            found = re.findall(r"const uint8 CONTROLLER_MODE_(\w+) = (\d+);", f.read())
+        return {int(value): name.lower() for name, value in found}
+
+    def test_python_names_and_values_are_the_idl_constants(self):
+        modes = self.idl_modes()
+        self.assertEqual(len(modes), 7)
+        self.assertEqual(flowindi_analysis.MODE_NAMES, [modes[i] for i in range(len(modes))])
+        for value, name in modes.items():
+            constant = getattr(flowindi_analysis, "MODE_" + name.upper(), None)
+            if constant is not None:
+                self.assertEqual(constant, value, name)
+
+    def test_the_cpp_table_of_names_is_the_idl_constants(self):
+        import re
+        path = os.path.join(SOURCE_DIR, "idl", "include", "flowindi_msgs", "controller_mode.h")
+        with open(path) as f:
+            text = f.read()
+        table = re.search(r"kControllerModeNames = \{([^}]*)\}", text).group(1)
+        names = re.findall(r'"(\w+)"', table)
+        values = {name.lower(): int(v) for name, v in re.findall(r"k(\w+) = (\d+),", text)}
+        modes = self.idl_modes()
+        self.assertEqual(names, [modes[i] for i in range(len(modes))])
+        self.assertEqual(values, {name: value for value, name in modes.items()})
 
 
 class SuccessCriteria(unittest.TestCase):
