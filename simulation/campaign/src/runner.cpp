@@ -2,7 +2,6 @@
 
 #include <poll.h>
 #include <signal.h>
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include <atomic>
@@ -18,6 +17,9 @@
 #include <set>
 #include <sstream>
 
+#include <sys/prctl.h>
+#include <sys/wait.h>
+
 #include "flowindi/campaign/summary.h"
 #include "flowindi/runtime/config.h"
 #include "flowindi/runtime/paths.h"
@@ -29,7 +31,9 @@ namespace fs = std::filesystem;
 
 std::atomic<bool> g_interrupted{false};
 
-void OnSignal(int) { g_interrupted.store(true); }
+void OnSignal(int) {
+  g_interrupted.store(true);
+}
 
 std::string ReadAll(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
@@ -70,10 +74,10 @@ std::string Clock(double seconds) {
 
 struct Worker {
   pid_t pid = -1;
-  FILE* to = nullptr;    // run indices
-  int from = -1;         // result lines
-  std::string buffer;    // a result line being read
-  long running = -1;     // the run index it flies, -1 idle
+  FILE* to = nullptr;  // run indices
+  int from = -1;       // result lines
+  std::string buffer;  // a result line being read
+  long running = -1;   // the run index it flies, -1 idle
 };
 
 // The worker's loop: a run index per line in, its CSV line out. Never returns.
@@ -101,9 +105,14 @@ bool Spawn(const Campaign& campaign, Worker* worker, const std::vector<Worker>& 
     return false;
   }
   std::fflush(nullptr);
+  const pid_t parent = getpid();
   const pid_t pid = fork();
   if (pid < 0) return false;
   if (pid == 0) {
+    // A parent killed outright (SIGKILL, a crash) takes its workers with it, rather than
+    // leaving them to fly the runs it handed out to nobody.
+    prctl(PR_SET_PDEATHSIG, SIGKILL);
+    if (getppid() != parent) _exit(1);  // it died before the line above
     close(down[1]);
     close(up[0]);
     for (const Worker& other : others) {
@@ -191,8 +200,8 @@ int RunCampaign(const Campaign& campaign, const RunnerOptions& options) {
     if (done.count(campaign.runs()[i].id) == 0) pending.push_back(i);
   }
   std::cerr << "flowindi_campaign: " << wanted << " runs, " << wanted - pending.size()
-            << " already in " << csv_path << ", " << pending.size() << " to fly on "
-            << options.jobs << " worker" << (options.jobs == 1 ? "" : "s") << "\n";
+            << " already in " << csv_path << ", " << pending.size() << " to fly on " << options.jobs
+            << " worker" << (options.jobs == 1 ? "" : "s") << "\n";
 
   FILE* csv = std::fopen(csv_path.c_str(), "a");
   if (csv == nullptr) {
@@ -202,7 +211,8 @@ int RunCampaign(const Campaign& campaign, const RunnerOptions& options) {
   struct sigaction action {};
   action.sa_handler = OnSignal;
   sigemptyset(&action.sa_mask);
-  struct sigaction old_int {}, old_term {};
+  struct sigaction old_int {
+  }, old_term{};
   sigaction(SIGINT, &action, &old_int);
   sigaction(SIGTERM, &action, &old_term);
   signal(SIGPIPE, SIG_IGN);
@@ -233,13 +243,12 @@ int RunCampaign(const Campaign& campaign, const RunnerOptions& options) {
                                           static_cast<double>(total - finished)
                                     : std::numeric_limits<double>::quiet_NaN();
     char line[200];
-    std::snprintf(line, sizeof(line),
-                  "campaign [%zu/%zu] %5.1f %%  elapsed %s  ETA %s  failed %zu%s",
-                  finished, total, total > 0 ? 100.0 * static_cast<double>(finished) /
-                                                   static_cast<double>(total)
-                                             : 100.0,
-                  Clock(elapsed).c_str(), Clock(eta).c_str(), failed,
-                  errors > 0 ? (" (errors " + std::to_string(errors) + ")").c_str() : "");
+    std::snprintf(
+        line, sizeof(line), "campaign [%zu/%zu] %5.1f %%  elapsed %s  ETA %s  failed %zu%s",
+        finished, total,
+        total > 0 ? 100.0 * static_cast<double>(finished) / static_cast<double>(total) : 100.0,
+        Clock(elapsed).c_str(), Clock(eta).c_str(), failed,
+        errors > 0 ? (" (errors " + std::to_string(errors) + ")").c_str() : "");
     std::cerr << (tty ? "\r" : "") << line << (tty ? "\033[K" : "\n") << std::flush;
   };
   for (Worker& w : workers) dispatch(w);

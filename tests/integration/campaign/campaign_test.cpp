@@ -9,6 +9,7 @@
 //  * A bad campaign file is refused with its file, line and column, exit status 2.
 #include <signal.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <filesystem>
@@ -103,8 +104,8 @@ TEST_P(LockstepEquivalence, TheOneProcessRunnerFliesTheDistributedFlightBitForBi
       "one.pbtxt", "scenario: \"" + scenario + "\"\nseeds: 1\nfirst_seed: " + seed + "\n");
   const std::string run = scenario + "/own/nominal/" + seed;
   const std::string truth = dir.path() + "/campaign_truth.csv";
-  const auto one = RunCommand(Binary("flowindi_campaign"),
-                              {campaign, "--run", run, "--truth-log", truth}, 300);
+  const auto one =
+      RunCommand(Binary("flowindi_campaign"), {campaign, "--run", run, "--truth-log", truth}, 300);
   ASSERT_EQ(one.exit_status, 0) << one.out << one.err;
   const auto full = RunCommand(Binary("flowindi_campaign"),
                                {campaign, "--out", dir.path() + "/campaign", "--no-plots"}, 300);
@@ -150,10 +151,9 @@ TEST(Campaign, TenSeedsOfTwoScenariosLandInTheShareTheyMust) {
                                              "seeds: 10\n");
   // WHEN the campaign runs on two workers
   const std::string out = dir.path() + "/out";
-  const auto result = RunCommand(Binary("flowindi_campaign"),
-                                 {campaign, "--out", out, "--jobs", "2", "--min-success-rate",
-                                  "0.9"},
-                                 900);
+  const auto result =
+      RunCommand(Binary("flowindi_campaign"),
+                 {campaign, "--out", out, "--jobs", "2", "--min-success-rate", "0.9"}, 900);
   // THEN every run is recorded and every scenario lands in at least 9 of its 10 runs
   EXPECT_EQ(result.exit_status, 0) << result.out << result.err;
   EXPECT_EQ(Lines(ReadFile(out + "/runs.csv")).size(), 21u);
@@ -174,8 +174,8 @@ TEST(Campaign, TenSeedsOfTwoScenariosLandInTheShareTheyMust) {
 
 TEST(Campaign, AnInterruptedCampaignResumesWithoutFlyingFinishedRunsAgain) {
   TempDir dir("campaign_resume");
-  const std::string campaign = dir.WriteFile(
-      "resume.pbtxt", "scenario: \"static_landing_030\"\nseeds: 6\nfirst_seed: 40\n");
+  const std::string campaign =
+      dir.WriteFile("resume.pbtxt", "scenario: \"static_landing_030\"\nseeds: 6\nfirst_seed: 40\n");
   const std::string out = dir.path() + "/out";
   const std::string csv = out + "/runs.csv";
   // GIVEN a campaign interrupted (Ctrl-C, to its process group) once two runs are done
@@ -200,12 +200,11 @@ TEST(Campaign, AnInterruptedCampaignResumesWithoutFlyingFinishedRunsAgain) {
   ASSERT_GE(before.size(), 3u);
   ASSERT_LT(before.size(), 7u) << "all runs finished before the interruption";
   // WHEN the same command runs again
-  const auto resumed = RunCommand(
-      Binary("flowindi_campaign"), {campaign, "--out", out, "--jobs", "1", "--no-plots"}, 600);
+  const auto resumed = RunCommand(Binary("flowindi_campaign"),
+                                  {campaign, "--out", out, "--jobs", "1", "--no-plots"}, 600);
   // THEN it flies only the rest, and every run is there once, the earlier rows unchanged
   EXPECT_EQ(resumed.exit_status, 0) << resumed.err;
-  EXPECT_NE(resumed.err.find(std::to_string(before.size() - 1) + " already in"),
-            std::string::npos)
+  EXPECT_NE(resumed.err.find(std::to_string(before.size() - 1) + " already in"), std::string::npos)
       << resumed.err;
   const std::vector<std::string> after = Lines(ReadFile(csv));
   ASSERT_EQ(after.size(), 7u);
@@ -213,6 +212,46 @@ TEST(Campaign, AnInterruptedCampaignResumesWithoutFlyingFinishedRunsAgain) {
   std::set<std::string> ids;
   for (std::size_t i = 1; i < after.size(); ++i) ids.insert(after[i].substr(0, after[i].find(',')));
   EXPECT_EQ(ids.size(), 6u);
+}
+
+// The processes whose command line names `marker` (the campaign file of one test).
+std::vector<pid_t> ProcessesNaming(const std::string& marker) {
+  std::vector<pid_t> found;
+  for (const auto& entry : std::filesystem::directory_iterator("/proc")) {
+    const std::string name = entry.path().filename().string();
+    if (name.find_first_not_of("0123456789") != std::string::npos) continue;
+    std::string cmdline = ReadFile(entry.path().string() + "/cmdline");
+    std::replace(cmdline.begin(), cmdline.end(), '\0', ' ');
+    if (cmdline.find(marker) != std::string::npos) found.push_back(std::stoi(name));
+  }
+  return found;
+}
+
+TEST(Campaign, ARunnerKilledOutrightTakesItsWorkersWithIt) {
+  TempDir dir("campaign_killed");
+  const std::string campaign = dir.WriteFile(
+      "killed.pbtxt", "scenario: \"undulating_translation\"\nseeds: 8\nfirst_seed: 60\n");
+  runtime::ProcessSpec spec;
+  spec.executable = Binary("flowindi_campaign");
+  spec.args = {campaign, "--out", dir.path() + "/out", "--jobs", "2", "--no-plots"};
+  runtime::Subprocess process(spec, [](const std::string&, bool) {});
+  // GIVEN a campaign flying on two workers
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+  while (ProcessesNaming(campaign).size() < 3 && std::chrono::steady_clock::now() < deadline) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  ASSERT_EQ(ProcessesNaming(campaign).size(), 3u) << "the runner and its two workers";
+  // WHEN the runner alone is killed with SIGKILL (no chance to stop them itself; not its
+  // process group, which Subprocess::Signal would reach)
+  ::kill(process.pid(), SIGKILL);
+  process.Wait(std::chrono::seconds(10));
+  // THEN its workers are gone too at once, not flying their runs (several seconds each over
+  // terrain) to the end for nobody
+  const auto gone_by = std::chrono::steady_clock::now() + std::chrono::milliseconds(500);
+  while (!ProcessesNaming(campaign).empty() && std::chrono::steady_clock::now() < gone_by) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  EXPECT_TRUE(ProcessesNaming(campaign).empty());
 }
 
 TEST(Campaign, ABadCampaignFileIsRefusedWithItsPosition) {
