@@ -25,7 +25,8 @@ struct Types {
   gs::IdlSchema schema;
   std::vector<const gs::StructSchema*> structs;
   Types() {
-    for (const auto& source : flowindi_msgs::AllIdlSources()) schema.Parse(source.text, source.file);
+    for (const auto& source : flowindi_msgs::AllIdlSources())
+      schema.Parse(source.text, source.file);
     for (const auto& source : flowindi_msgs::AllIdlSources()) {
       structs.push_back(schema.Find(source.type_name));
       Check(structs.back() != nullptr);

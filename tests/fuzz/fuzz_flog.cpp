@@ -2,7 +2,6 @@
 // The reader memory-maps a path, so each input is written to an in-memory file first. Checked:
 // nothing crashes, damage is reported as problems (never thrown once the magic is there), and
 // every record offset lies inside the file.
-#include <sys/mman.h>
 #include <unistd.h>
 
 #include <cstddef>
@@ -10,6 +9,8 @@
 #include <cstdlib>
 #include <stdexcept>
 #include <string>
+
+#include <sys/mman.h>
 
 #include "flowindi/ground_station/log_file.h"
 
@@ -31,10 +32,10 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     written += static_cast<std::size_t>(n);
   }
   const std::string path = "/proc/self/fd/" + std::to_string(fd);
-  const bool has_magic =
-      size >= flowindi::ground_station::kLogMagic.size() &&
-      std::string_view(reinterpret_cast<const char*>(data), flowindi::ground_station::kLogMagic.size()) ==
-          flowindi::ground_station::kLogMagic;
+  const bool has_magic = size >= flowindi::ground_station::kLogMagic.size() &&
+                         std::string_view(reinterpret_cast<const char*>(data),
+                                          flowindi::ground_station::kLogMagic.size()) ==
+                             flowindi::ground_station::kLogMagic;
   try {
     flowindi::ground_station::LogReader reader(path);
     Check(has_magic);

@@ -32,7 +32,8 @@ std::vector<std::string> StructNames(std::string_view text) {
   auto word = [&]() {
     while (i < text.size() && (text[i] == ' ' || text[i] == '\n' || text[i] == '\t')) ++i;
     const std::size_t start = i;
-    while (i < text.size() && (std::isalnum(static_cast<unsigned char>(text[i])) || text[i] == '_')) ++i;
+    while (i < text.size() && (std::isalnum(static_cast<unsigned char>(text[i])) || text[i] == '_'))
+      ++i;
     return std::string(text.substr(start, i - start));
   };
   while (i < text.size()) {
@@ -62,7 +63,8 @@ std::vector<std::string> StructNames(std::string_view text) {
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   const char* bytes = reinterpret_cast<const char*>(data);
   const void* nul = std::memchr(bytes, '\0', size);
-  const std::size_t text_size = nul ? static_cast<std::size_t>(static_cast<const char*>(nul) - bytes) : size;
+  const std::size_t text_size =
+      nul ? static_cast<std::size_t>(static_cast<const char*>(nul) - bytes) : size;
   const std::string_view text(bytes, text_size);
   const std::span<const std::uint8_t> payload =
       nul ? std::span<const std::uint8_t>(data + text_size + 1, size - text_size - 1)

@@ -23,12 +23,36 @@ void Check(bool ok) {
 void DecodePayload(const pprz::Frame& frame) {
   const std::span<const std::uint8_t> p = frame.payload;
   switch (frame.header.message_id) {
-    case pprz::kMsgAttitude: { pprz::Attitude m; pprz::Parse(p, &m); break; }
-    case pprz::kMsgEnergy: { pprz::Energy m; pprz::Parse(p, &m); break; }
-    case pprz::kMsgBodyRatesAccel: { pprz::BodyRatesAccel m; pprz::Parse(p, &m); break; }
-    case pprz::kMsgRotorcraftFp: { pprz::RotorcraftFp m; pprz::Parse(p, &m); break; }
-    case pprz::kMsgDesiredSetpoint: { pprz::DesiredSetpoint m; pprz::Parse(p, &m); break; }
-    case pprz::kMsgEmergencyCmd: { pprz::EmergencyCmd m; pprz::Parse(p, &m); break; }
+    case pprz::kMsgAttitude: {
+      pprz::Attitude m;
+      pprz::Parse(p, &m);
+      break;
+    }
+    case pprz::kMsgEnergy: {
+      pprz::Energy m;
+      pprz::Parse(p, &m);
+      break;
+    }
+    case pprz::kMsgBodyRatesAccel: {
+      pprz::BodyRatesAccel m;
+      pprz::Parse(p, &m);
+      break;
+    }
+    case pprz::kMsgRotorcraftFp: {
+      pprz::RotorcraftFp m;
+      pprz::Parse(p, &m);
+      break;
+    }
+    case pprz::kMsgDesiredSetpoint: {
+      pprz::DesiredSetpoint m;
+      pprz::Parse(p, &m);
+      break;
+    }
+    case pprz::kMsgEmergencyCmd: {
+      pprz::EmergencyCmd m;
+      pprz::Parse(p, &m);
+      break;
+    }
     default: break;
   }
 }

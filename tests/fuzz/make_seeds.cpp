@@ -32,7 +32,8 @@ namespace {
 void Write(const fs::path& file, const std::vector<std::uint8_t>& bytes) {
   fs::create_directories(file.parent_path());
   std::ofstream out(file, std::ios::binary);
-  out.write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
+  out.write(reinterpret_cast<const char*>(bytes.data()),
+            static_cast<std::streamsize>(bytes.size()));
 }
 
 // The CDR payload (encapsulation header included) of a message, after a selector byte.
@@ -89,8 +90,8 @@ int main(int argc, char** argv) {
   Write(dir / "pprzlink/desired_setpoint",
         Frame(pprz::kClassDatalink, pprz::kMsgDesiredSetpoint,
               pprz::DesiredSetpoint{1, pprz::kSetpointAttitudeThrust, 0.05F, -0.02F, 0.6F}));
-  Write(dir / "pprzlink/emergency_cmd",
-        Frame(pprz::kClassDatalink, pprz::kMsgEmergencyCmd, pprz::EmergencyCmd{1, pprz::kEmergencyLand}));
+  Write(dir / "pprzlink/emergency_cmd", Frame(pprz::kClassDatalink, pprz::kMsgEmergencyCmd,
+                                              pprz::EmergencyCmd{1, pprz::kEmergencyLand}));
   std::vector<std::uint8_t> two = a;
   two.insert(two.end(), b.begin(), b.end());
   Write(dir / "pprzlink/two_frames", two);
@@ -127,7 +128,8 @@ int main(int argc, char** argv) {
   Write(dir / "cdr/imu", imu_seed);
   msg::Health health;
   health.state(1);
-  Write(dir / "cdr/health", Cdr<msg::HealthPubSubType>(IndexOfType("flowindi_msgs::msg::dds_::Health_"), health));
+  Write(dir / "cdr/health",
+        Cdr<msg::HealthPubSubType>(IndexOfType("flowindi_msgs::msg::dds_::Health_"), health));
   msg::Setpoint setpoint;
   Write(dir / "cdr/setpoint",
         Cdr<msg::SetpointPubSubType>(IndexOfType("flowindi_msgs::msg::dds_::Setpoint_"), setpoint));

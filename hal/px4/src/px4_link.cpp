@@ -67,31 +67,31 @@ Px4Link::Px4Link(runtime::Participant* participant, const Px4Options& options) :
       participant, Px4DdsTopic(ns, "/fmu/in/vehicle_command"), qos, &traffic_);
 
   // Telemetry is stamped on arrival (the vehicle clock), as PX4's own stamps are its boot time.
-  attitude_sub_ = std::make_unique<runtime::Subscription<px4::VehicleAttitudePubSubType>>(
+  attitude_sub_ = std::make_unique<Px4Subscription<px4::VehicleAttitudePubSubType>>(
       participant, Px4DdsTopic(ns, "/fmu/out/vehicle_attitude"), qos, &traffic_,
       [this](const px4::VehicleAttitude& m, const runtime::SampleMeta&) {
         std::lock_guard<std::mutex> lock(mutex_);
         telemetry_.OnAttitude(m, MonotonicNowNs());
       });
-  sensors_sub_ = std::make_unique<runtime::Subscription<px4::SensorCombinedPubSubType>>(
+  sensors_sub_ = std::make_unique<Px4Subscription<px4::SensorCombinedPubSubType>>(
       participant, Px4DdsTopic(ns, "/fmu/out/sensor_combined"), qos, &traffic_,
       [this](const px4::SensorCombined& m, const runtime::SampleMeta&) {
         std::lock_guard<std::mutex> lock(mutex_);
         telemetry_.OnSensors(m, MonotonicNowNs());
       });
-  odometry_sub_ = std::make_unique<runtime::Subscription<px4::VehicleOdometryPubSubType>>(
+  odometry_sub_ = std::make_unique<Px4Subscription<px4::VehicleOdometryPubSubType>>(
       participant, Px4DdsTopic(ns, "/fmu/out/vehicle_odometry"), qos, &traffic_,
       [this](const px4::VehicleOdometry& m, const runtime::SampleMeta&) {
         std::lock_guard<std::mutex> lock(mutex_);
         telemetry_.OnOdometry(m, MonotonicNowNs());
       });
-  land_sub_ = std::make_unique<runtime::Subscription<px4::VehicleLandDetectedPubSubType>>(
+  land_sub_ = std::make_unique<Px4Subscription<px4::VehicleLandDetectedPubSubType>>(
       participant, Px4DdsTopic(ns, "/fmu/out/vehicle_land_detected"), qos, &traffic_,
       [this](const px4::VehicleLandDetected& m, const runtime::SampleMeta&) {
         std::lock_guard<std::mutex> lock(mutex_);
         telemetry_.OnLandDetected(m, MonotonicNowNs());
       });
-  mode_sub_ = std::make_unique<runtime::Subscription<px4::VehicleControlModePubSubType>>(
+  mode_sub_ = std::make_unique<Px4Subscription<px4::VehicleControlModePubSubType>>(
       participant, Px4DdsTopic(ns, "/fmu/out/vehicle_control_mode"), qos, &traffic_,
       [this](const px4::VehicleControlMode& m, const runtime::SampleMeta&) {
         std::lock_guard<std::mutex> lock(mutex_);
@@ -151,7 +151,8 @@ bool Px4Link::StreamSetpoint(const AttitudeThrustSetpoint& setpoint, std::int64_
   double psi = 0.0;
   {
     std::lock_guard<std::mutex> lock(mutex_);
-    psi = telemetry_.heading_frd_rad();  // hold the current heading: yaw is not controlled (paper §II-A)
+    // hold the current heading: yaw is not controlled (paper §II-A)
+    psi = telemetry_.heading_frd_rad();
   }
   const bool heartbeat = SendHeartbeat(now_ns);
   px4::VehicleAttitudeSetpoint m;
@@ -214,8 +215,8 @@ bool Px4Link::SendMotorsOff(std::int64_t now_ns) {
       last_arm_command_ns_ = 0;
     }
     const auto repeat_ns = static_cast<std::int64_t>(options_.command_repeat_s * 1e9);
-    disarm_due =
-        last_arm_command_ns_ == 0 || (telemetry_.armed() && now_ns - last_arm_command_ns_ >= repeat_ns);
+    disarm_due = last_arm_command_ns_ == 0 ||
+                 (telemetry_.armed() && now_ns - last_arm_command_ns_ >= repeat_ns);
     if (disarm_due) last_arm_command_ns_ = now_ns;
   }
   // Keep offboard alive with zero thrust until PX4 has disarmed, so it does not fall back to a

@@ -26,7 +26,9 @@ bool AllWithin(const std::array<float, N>& values, double bound) {
 }
 
 // PX4 frames: 1 NED, 2 FRD world; both have "down" at index 2.
-bool IsWorldFrame(std::uint8_t frame) { return frame == 1 || frame == 2; }
+bool IsWorldFrame(std::uint8_t frame) {
+  return frame == 1 || frame == 2;
+}
 
 }  // namespace
 
@@ -54,8 +56,7 @@ bool Px4Telemetry::OnAttitude(const px4_msgs::msg::VehicleAttitude& m,
   return Accept(now_ns);
 }
 
-bool Px4Telemetry::OnSensors(const px4_msgs::msg::SensorCombined& m,
-                             std::int64_t now_ns) noexcept {
+bool Px4Telemetry::OnSensors(const px4_msgs::msg::SensorCombined& m, std::int64_t now_ns) noexcept {
   if (!AllWithin(m.gyro_rad(), kPx4MaxRate_radps) ||
       !AllWithin(m.accelerometer_m_s2(), kPx4MaxAccel_mps2)) {
     return Reject();

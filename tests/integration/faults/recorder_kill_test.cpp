@@ -30,13 +30,13 @@ TEST(RecorderKilled, TheLogReadsBackToItsLastCompleteRecord) {
   // GIVEN a recorder process and a publisher of every topic at the default rates for 6 s
   flowindi::runtime::ProcessSpec recorder_spec;
   recorder_spec.executable = Binary("flowindi_recorder");
-  recorder_spec.args = {"--vehicle", vehicle, "--domain", domain, "--output", log,
-                        "--log-level", "warn"};
+  recorder_spec.args = {"--vehicle", vehicle, "--domain",    domain,
+                        "--output",  log,     "--log-level", "warn"};
   flowindi::runtime::Subprocess recorder(recorder_spec);
   flowindi::runtime::ProcessSpec traffic_spec;
   traffic_spec.executable = Binary("flowindi_gs_traffic");
-  traffic_spec.args = {"--vehicle", vehicle, "--domain", domain, "--duration", "6",
-                       "--log-level", "warn"};
+  traffic_spec.args = {"--vehicle",  vehicle, "--domain",    domain,
+                       "--duration", "6",     "--log-level", "warn"};
   flowindi::runtime::Subprocess traffic(traffic_spec);
   // WHEN the recorder is killed 3 s into the traffic, with no chance to flush or close
   std::this_thread::sleep_for(std::chrono::seconds(3));

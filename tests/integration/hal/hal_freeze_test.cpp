@@ -108,9 +108,10 @@ TEST_P(FrozenController, FailsafeWithin200msAndTheResumedControllerIsNotObeyedUn
   EXPECT_LT(reaction_s, 0.200);
 
   // WHEN it wakes up after freeze_s
-  std::this_thread::sleep_until(std::chrono::steady_clock::now() +
-                                std::chrono::duration<double>(
-                                    freeze_s - static_cast<double>(MonotonicNowNs() - frozen_ns) * 1e-9));
+  std::this_thread::sleep_until(
+      std::chrono::steady_clock::now() +
+      std::chrono::duration<double>(freeze_s -
+                                    static_cast<double>(MonotonicNowNs() - frozen_ns) * 1e-9));
   commander.Signal(SIGCONT);
   const std::int64_t resumed_ns = MonotonicNowNs();
   // THEN its commands reach the hal again (vehicle/status: the last command is fresh) ...

@@ -141,7 +141,8 @@ TEST(PaparazziLinkBadValues, NonFiniteTelemetryIsCountedAndNotUsed) {
   link.Receive(Frame(pprz::kMsgAttitude, pprz::Attitude{kNaN, 0.0F, 0.0F}), kNow_ns);
   link.Receive(Frame(pprz::kMsgBodyRatesAccel, pprz::BodyRatesAccel{kInf, 0, 0, 0, 0, 0}), kNow_ns);
   link.Receive(Frame(pprz::kMsgEnergy, pprz::Energy{50, kNaN, 0, 0, 0, 0}), kNow_ns);
-  link.Receive(Frame(pprz::kMsgBodyRatesAccel, pprz::BodyRatesAccel{0.25F, 0, 0, 0, 0, 0}), kNow_ns);
+  link.Receive(Frame(pprz::kMsgBodyRatesAccel, pprz::BodyRatesAccel{0.25F, 0, 0, 0, 0, 0}),
+               kNow_ns);
   // THEN three are rejected, and the state and IMU carry the good values only
   EXPECT_EQ(link.counters().rejected, 3u);
   EXPECT_EQ(link.counters().received, 4u);
@@ -157,7 +158,8 @@ TEST(PaparazziLinkBadValues, BrokenFramesAreReceiveErrorsAndTheStreamRecovers) {
   // GIVEN a frame with a corrupted checksum followed by a good one in one datagram
   std::vector<std::uint8_t> bad = Frame(pprz::kMsgAttitude, pprz::Attitude{0.1F, 0.2F, 0.3F});
   bad.back() ^= 0xFF;
-  const std::vector<std::uint8_t> good = Frame(pprz::kMsgAttitude, pprz::Attitude{0.1F, 0.2F, 0.3F});
+  const std::vector<std::uint8_t> good =
+      Frame(pprz::kMsgAttitude, pprz::Attitude{0.1F, 0.2F, 0.3F});
   bad.insert(bad.end(), good.begin(), good.end());
   link.Receive(bad, kNow_ns);
   // THEN one receive error, one frame used

@@ -20,7 +20,6 @@
 #include <fastdds/dds/subscriber/SampleInfo.hpp>
 
 #include "flowindi/runtime/participant.h"
-#include "flowindi/runtime/safe_type.h"
 
 namespace flowindi::runtime {
 
@@ -62,8 +61,7 @@ class Publisher final : public eprosima::fastdds::dds::DataWriterListener {
   Publisher(Participant* participant, const std::string& dds_topic, const QosSettings& qos,
             TrafficCounters* counters)
       : participant_(participant), counters_(counters), dds_topic_(dds_topic) {
-    eprosima::fastdds::dds::Topic* topic =
-        participant->GetTopic(dds_topic, new SafeType<PubSubType>());
+    eprosima::fastdds::dds::Topic* topic = participant->GetTopic(dds_topic, new PubSubType());
     eprosima::fastdds::dds::StatusMask mask =
         eprosima::fastdds::dds::StatusMask::publication_matched();
     writer_ =
@@ -159,8 +157,7 @@ class Subscription final : public eprosima::fastdds::dds::DataReaderListener {
         counters_(counters),
         dds_topic_(dds_topic),
         on_sample_(std::move(on_sample)) {
-    eprosima::fastdds::dds::Topic* topic =
-        participant->GetTopic(dds_topic, new SafeType<PubSubType>());
+    eprosima::fastdds::dds::Topic* topic = participant->GetTopic(dds_topic, new PubSubType());
     eprosima::fastdds::dds::StatusMask mask =
         eprosima::fastdds::dds::StatusMask::data_available()
         << eprosima::fastdds::dds::StatusMask::subscription_matched()

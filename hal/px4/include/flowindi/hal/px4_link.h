@@ -10,7 +10,9 @@
 //               /fmu/out/vehicle_land_detected, /fmu/out/vehicle_control_mode
 // ROS 2 naming: DDS topic "rt/[<namespace>/]fmu/in/...", type "px4_msgs::msg::dds_::<Type>_".
 // QoS as the bridge's: best effort, volatile, keep last 1 (readers accept its transient-local
-// writers). PX4 works in NED / FRD; the link converts to FlowINDI's frames (DESIGN.md §4).
+// writers); their types refuse a malformed payload instead of throwing (runtime/safe_type.h:
+// PX4's bridge is another system on the network). PX4 works in NED / FRD; the link converts to
+// FlowINDI's frames (DESIGN.md §4).
 #pragma once
 
 #include <array>
@@ -23,6 +25,7 @@
 #include "flowindi/hal/px4_telemetry.h"
 #include "flowindi/runtime/participant.h"
 #include "flowindi/runtime/pubsub.h"
+#include "flowindi/runtime/safe_type.h"
 
 namespace px4_msgs::msg {
 class OffboardControlModePubSubType;
@@ -66,6 +69,10 @@ std::array<double, 4> QuaternionFromEuler(double phi, double theta, double psi) 
 void EulerFromQuaternion(const std::array<double, 4>& q, double* phi, double* theta,
                          double* psi) noexcept;
 
+// A subscription to a PX4 topic (its type refuses malformed payloads).
+template <class PubSubType>
+using Px4Subscription = runtime::Subscription<runtime::SafeType<PubSubType>>;
+
 class Px4Link final : public AutopilotLink, public ImuSource {
  public:
   // Creates the endpoints on `participant` (which must outlive the link).
@@ -97,11 +104,11 @@ class Px4Link final : public AutopilotLink, public ImuSource {
   std::unique_ptr<runtime::Publisher<px4_msgs::msg::OffboardControlModePubSubType>> offboard_;
   std::unique_ptr<runtime::Publisher<px4_msgs::msg::VehicleAttitudeSetpointPubSubType>> setpoint_;
   std::unique_ptr<runtime::Publisher<px4_msgs::msg::VehicleCommandPubSubType>> command_;
-  std::unique_ptr<runtime::Subscription<px4_msgs::msg::VehicleAttitudePubSubType>> attitude_sub_;
-  std::unique_ptr<runtime::Subscription<px4_msgs::msg::SensorCombinedPubSubType>> sensors_sub_;
-  std::unique_ptr<runtime::Subscription<px4_msgs::msg::VehicleOdometryPubSubType>> odometry_sub_;
-  std::unique_ptr<runtime::Subscription<px4_msgs::msg::VehicleLandDetectedPubSubType>> land_sub_;
-  std::unique_ptr<runtime::Subscription<px4_msgs::msg::VehicleControlModePubSubType>> mode_sub_;
+  std::unique_ptr<Px4Subscription<px4_msgs::msg::VehicleAttitudePubSubType>> attitude_sub_;
+  std::unique_ptr<Px4Subscription<px4_msgs::msg::SensorCombinedPubSubType>> sensors_sub_;
+  std::unique_ptr<Px4Subscription<px4_msgs::msg::VehicleOdometryPubSubType>> odometry_sub_;
+  std::unique_ptr<Px4Subscription<px4_msgs::msg::VehicleLandDetectedPubSubType>> land_sub_;
+  std::unique_ptr<Px4Subscription<px4_msgs::msg::VehicleControlModePubSubType>> mode_sub_;
 
   mutable std::mutex mutex_;
   LinkCounters counters_;  // sent and send_errors; the rest comes from telemetry_

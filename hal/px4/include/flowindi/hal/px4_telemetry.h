@@ -28,11 +28,11 @@ class VehicleControlMode;
 namespace flowindi::hal {
 
 // Bounds of usable telemetry: beyond them a sensor or the link is broken.
-inline constexpr double kPx4MaxRate_radps = 50.0;      // [rad/s] (PX4 gyros range to ~35 rad/s)
-inline constexpr double kPx4MaxAccel_mps2 = 400.0;     // [m/s^2] (±16 g accelerometers + margin)
+inline constexpr double kPx4MaxRate_radps = 50.0;   // [rad/s] (PX4 gyros range to ~35 rad/s)
+inline constexpr double kPx4MaxAccel_mps2 = 400.0;  // [m/s^2] (±16 g accelerometers + margin)
 inline constexpr double kPx4QuaternionNormTolerance = 0.01;  // [-] | |q| - 1 |
-inline constexpr double kPx4MaxPosition_m = 1.0e5;     // [m] from the EKF origin
-inline constexpr double kPx4MaxSpeed_mps = 100.0;      // [m/s]
+inline constexpr double kPx4MaxPosition_m = 1.0e5;           // [m] from the EKF origin
+inline constexpr double kPx4MaxSpeed_mps = 100.0;            // [m/s]
 
 class Px4Telemetry {
  public:
