@@ -12,6 +12,7 @@ Installs the Debian 12 packages FlowINDI needs (build tools, Fast DDS, Eigen, Op
 Protobuf, ODE, GoogleTest, Google Benchmark, CLI11, matplotlib, scikit-image's sample
 photographs (ground textures for the vision tests and campaigns), network tools for the
 multi-host tests, zstd, OpenSSL and nlohmann-json for MCAP files and the Foxglove bridge,
+the openssl tool for the DDS Security keys,
 Node.js), then the npm packages of tests/node (the MCAP reader and Foxglove's WebSocket
 client that check them) with npm ci.
 
@@ -52,6 +53,8 @@ packages=(
   iproute2 procps psmisc
   # MCAP chunks (zstd), the bridge's WebSocket handshake (SHA-1) and its JSON
   libzstd-dev libssl-dev nlohmann-json3-dev
+  # DDS Security: deploy/security/make-keys makes the CAs, keys and signed documents
+  openssl
 )
 # The MCAP and Foxglove checks run on Node.js: Debian's, unless the machine has one already
 # (a node from elsewhere brings its own npm, which Debian's npm package would conflict with).
