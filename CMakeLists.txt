@@ -41,13 +41,14 @@ find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc features2d video videoio 
 find_package(Protobuf 3.21 REQUIRED)
 find_package(CLI11 REQUIRED)
 find_program(FASTDDSGEN fastddsgen REQUIRED)
+# DDS Security: the runtime checks a participant's certificates and signed documents.
+find_package(OpenSSL REQUIRED)
 if(NOT FLOWINDI_ONBOARD_ONLY)
   find_package(PkgConfig REQUIRED)
   pkg_check_modules(ODE REQUIRED IMPORTED_TARGET ode>=0.16)
-  # The ground station's MCAP files (zstd) and its Foxglove bridge (OpenSSL's SHA-1 for the
-  # WebSocket handshake, nlohmann-json for the protocol's JSON).
+  # The ground station's MCAP files (zstd) and its Foxglove bridge (OpenSSL's SHA-1, found
+  # above, for the WebSocket handshake, nlohmann-json for the protocol's JSON).
   pkg_check_modules(ZSTD REQUIRED IMPORTED_TARGET libzstd)
-  find_package(OpenSSL REQUIRED)
   find_package(nlohmann_json 3 REQUIRED)
 endif()
 

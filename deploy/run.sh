@@ -20,7 +20,9 @@ a summary.
   --controller F    controller config instead of the scenario's flight.controller
   --out DIR         output folder
   --list            list the scenarios and exit
-  -- LAUNCH_ARGS    passed to flowindi_launch (e.g. --profile udp, --set wait_for_setpoint=false)
+  -- LAUNCH_ARGS    passed to flowindi_launch (e.g. --profile udp, --set wait_for_setpoint=false;
+                    --profile secure flies with DDS Security, keys in ./build/security, made
+                    by deploy/security/make-keys when missing)
 
 Exit status: 0 the flight met its goals (the report's checks against
 share/flowindi/config/success.pbtxt, deploy/config/ in the source), 1 it did not, 2 bad usage or
@@ -77,6 +79,13 @@ else
   echo "   ideal flow: the simulator publishes flow/state, no vision or estimator runs"
 fi
 echo "   output in $out"
+# A secure flight (-- --profile secure) takes its keys from the launch file's security folder,
+# build/security by default: made here the first time, never overwritten.
+if [[ " ${launch_args[*]} " =~ " --profile secure"(_udp)?" " && ! " ${launch_args[*]} " =~ " --security-dir " ]]; then
+  keys="$FLOWINDI_BUILD_DIR/security"
+  [[ -d "$keys" ]] || "$root/deploy/security/make-keys" "$keys" >/dev/null
+  echo "   secure: DDS Security with the keys of $keys"
+fi
 status=0
 "$bin/flowindi_launch" flight --output "$out" --set "scenario=$scenario" \
   "${controller_args[@]}" "${launch_args[@]}" || status=$?

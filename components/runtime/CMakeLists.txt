@@ -25,10 +25,12 @@ flowindi_add_library(flowindi_runtime
     src/participant.cpp
     src/process.cpp
     src/qos.cpp
+    src/security.cpp
     src/time_base.cpp
     src/topics.cpp
   INCLUDE ${CMAKE_CURRENT_SOURCE_DIR}/include
-  DEPS flowindi_config flowindi_msgs flowindi_proto fastrtps fastcdr CLI11::CLI11 Threads::Threads)
+  DEPS flowindi_config flowindi_msgs flowindi_proto fastrtps fastcdr CLI11::CLI11 Threads::Threads
+  PRIVATE_DEPS OpenSSL::Crypto)
 target_compile_definitions(flowindi_runtime PRIVATE FLOWINDI_VERSION="${PROJECT_VERSION}")
 
 flowindi_add_executable(flowindi_health

@@ -34,6 +34,8 @@ packages=(
   libc6-dev libstdc++-12-dev libgcc-12-dev linux-libc-dev
   # middleware, config, maths, CLI
   libfastrtps-dev libfastcdr-dev libprotobuf-dev libeigen3-dev libcli11-dev
+  # DDS Security: the runtime checks certificates and signed permissions with libcrypto
+  libssl-dev
   # vision and camera input
   libopencv-core-dev libopencv-imgproc-dev libopencv-features2d-dev libopencv-video-dev
   libopencv-videoio-dev libopencv-imgcodecs-dev

@@ -20,6 +20,7 @@
 #include <sys/wait.h>
 
 #include "flowindi/runtime/cli.h"
+#include "flowindi/runtime/participant.h"
 #include "flowindi/runtime/paths.h"
 #include "flowindi/runtime/shutdown.h"
 
@@ -354,12 +355,24 @@ LaunchPlan BuildLaunchPlan(const LaunchFile& file, const ConfigLocations& locati
       out.spec.args.push_back(resolved.lexically_normal().string());
     }
     if (!process.plain()) {
-      out.spec.args.insert(
-          out.spec.args.end(),
-          {"--vehicle", vehicle, "--domain", std::to_string(domain), "--profile",
-           process.has_profile() ? substitute(process.profile(), "profile") : profile});
+      const std::string process_profile =
+          process.has_profile() ? substitute(process.profile(), "profile") : profile;
+      out.spec.args.insert(out.spec.args.end(), {"--vehicle", vehicle, "--domain",
+                                                 std::to_string(domain), "--profile",
+                                                 process_profile});
       if (!discovery_server.empty()) {
         out.spec.args.insert(out.spec.args.end(), {"--discovery-server", discovery_server});
+      }
+      if (IsSecureProfile(process_profile)) {
+        const std::string dir = options.security_dir.value_or(
+            substitute(file.security_dir(), "security_dir"));
+        if (dir.empty()) {
+          throw fail(field + ".profile", "profile " + process_profile +
+                                             " needs a security folder: security_dir in the "
+                                             "launch file or flowindi_launch --security-dir");
+        }
+        out.spec.args.insert(out.spec.args.end(),
+                             {"--security-dir", fs::absolute(dir).lexically_normal().string()});
       }
     }
     for (int a = 0; a < process.args_size(); ++a) {

@@ -42,7 +42,10 @@ Node::Node(std::string name, const flowindi::config::NodeOptions& options)
   logger_.Info("node_started", {{"vehicle", options_.vehicle()},
                                 {"domain", options_.domain_id()},
                                 {"profile", participant_->profile().file},
-                                {"sim_time", options_.use_sim_time()}});
+                                {"sim_time", options_.use_sim_time()},
+                                {"security_role", participant_->security_role().empty()
+                                                      ? std::string("none")
+                                                      : participant_->security_role()}});
   health_thread_ = std::thread([this] { HealthLoop(); });
 }
 
@@ -165,6 +168,7 @@ void Node::PublishHealth() {
   health.messages_in(counters_.messages_in.load());
   health.messages_out(counters_.messages_out.load());
   health.faults(counters_.faults.load());
+  health.incompatible_qos(static_cast<std::uint32_t>(participant_->incompatible_qos_events()));
   health.uptime_s(static_cast<double>(MonotonicClock().NowNs() - started_monotonic_ns_) * 1e-9);
   CopyString(&health.node(), name_);
   health_pub_->Publish(health);

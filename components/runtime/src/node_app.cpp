@@ -6,6 +6,7 @@
 #include "flowindi/runtime/cli.h"
 #include "flowindi/runtime/config.h"
 #include "flowindi/runtime/logging.h"
+#include "flowindi/runtime/participant.h"
 #include "flowindi/runtime/topics.h"
 
 // NodeApp and the node options' checks: the nodes' half of cli.h, which needs the topic names
@@ -23,7 +24,8 @@ NodeApp::NodeApp(std::string name, std::string description)
   app.add_option("--domain", domain_, "DDS domain id [0, 232]")->group("Node options");
   app.add_option("--profile", profile_,
                  "Fast DDS profile: shm (one host, real-time pipeline), shm_udp, udp, "
-                 "discovery_client, or an XML file")
+                 "discovery_client, secure (shm_udp with DDS Security), secure_udp, or an XML "
+                 "file")
       ->group("Node options");
   app.add_option("--discovery-server", discovery_server_,
                  "Discovery server address:port (with --profile discovery_client)")
@@ -31,6 +33,13 @@ NodeApp::NodeApp(std::string name, std::string description)
   app.add_option("--log-level", log_level_, "debug, info, warn or error")->group("Node options");
   app.add_option("--log-format", log_format_, "text or json")->group("Node options");
   app.add_flag("--sim-time", sim_time_, "Take time from sim/clock")->group("Node options");
+  app.add_option("--security-dir", security_dir_,
+                 "DDS Security folder (deploy/security/make-keys): authenticate, encrypt, and "
+                 "keep to the role's topics")
+      ->group("Node options");
+  app.add_option("--security-role", security_role_,
+                 "Role in the security folder (default: the node's name)")
+      ->group("Node options");
 }
 
 void NodeApp::RequireConfig() {
@@ -47,6 +56,8 @@ flowindi::config::NodeOptions NodeApp::ResolveNodeOptions(
   if (log_level_) options.set_log_level(*log_level_);
   if (log_format_) options.set_log_format(*log_format_);
   if (sim_time_) options.set_use_sim_time(true);
+  if (security_dir_) options.set_security_dir(*security_dir_);
+  if (security_role_) options.set_security_role(*security_role_);
   try {
     ValidateNodeOptions(options);
   } catch (const std::invalid_argument& e) {
@@ -71,6 +82,11 @@ void ValidateNodeOptions(const flowindi::config::NodeOptions& options) {
   if (options.profile() == "discovery_client" && options.discovery_server().empty()) {
     throw std::invalid_argument(
         "node.discovery_server must be set (address:port) with profile discovery_client");
+  }
+  if (IsSecureProfile(options.profile()) && options.security_dir().empty()) {
+    throw std::invalid_argument("node.security_dir must be set (--security-dir DIR) with profile " +
+                                options.profile() +
+                                "; deploy/security/make-keys DIR makes the folder");
   }
   const double period = options.health_period_s();
   if (!(period >= 0.05 && period <= 60.0)) {

@@ -1,6 +1,7 @@
 #include "flowindi/runtime/participant.h"
 
 #include <filesystem>
+#include <sstream>
 #include <stdexcept>
 
 #include <fastdds/dds/domain/DomainParticipantFactory.hpp>
@@ -10,6 +11,7 @@
 
 #include "flowindi/runtime/config.h"
 #include "flowindi/runtime/paths.h"
+#include "flowindi/runtime/security.h"
 
 namespace flowindi::runtime {
 namespace {
@@ -56,9 +58,14 @@ ProfileRef ResolveProfile(const std::string& profile) {
   if (!std::filesystem::is_regular_file(ref.file)) {
     throw ConfigError(ref.file, 0, 0,
                       "node.profile '" + profile + "': no profile file " + ref.file +
-                          " (known profiles: shm, shm_udp, udp, discovery_client)");
+                          " (known profiles: shm, shm_udp, udp, discovery_client, secure, "
+                          "secure_udp)");
   }
   return ref;
+}
+
+bool IsSecureProfile(const std::string& profile) {
+  return profile == "secure" || profile == "secure_udp";
 }
 
 DiscoveryServerAddress ParseDiscoveryServer(const std::string& text) {
@@ -84,8 +91,32 @@ DiscoveryServerAddress ParseDiscoveryServer(const std::string& text) {
   return out;
 }
 
+std::string QosPolicyName(dds::QosPolicyId_t id) {
+  switch (id) {
+    case dds::DURABILITY_QOS_POLICY_ID: return "DURABILITY";
+    case dds::PRESENTATION_QOS_POLICY_ID: return "PRESENTATION";
+    case dds::DEADLINE_QOS_POLICY_ID: return "DEADLINE";
+    case dds::LATENCYBUDGET_QOS_POLICY_ID: return "LATENCY_BUDGET";
+    case dds::OWNERSHIP_QOS_POLICY_ID: return "OWNERSHIP";
+    case dds::LIVELINESS_QOS_POLICY_ID: return "LIVELINESS";
+    case dds::RELIABILITY_QOS_POLICY_ID: return "RELIABILITY";
+    case dds::DESTINATIONORDER_QOS_POLICY_ID: return "DESTINATION_ORDER";
+    case dds::DATAREPRESENTATION_QOS_POLICY_ID: return "DATA_REPRESENTATION";
+    case dds::DISABLEPOSITIVEACKS_QOS_POLICY_ID: return "DISABLE_POSITIVE_ACKS";
+    default: return "policy " + std::to_string(static_cast<int>(id));
+  }
+}
+
+namespace {
+std::string GuidText(const eprosima::fastrtps::rtps::GUID_t& guid) {
+  std::ostringstream out;
+  out << guid;
+  return out.str();
+}
+}  // namespace
+
 Participant::Participant(const std::string& node_name, const flowindi::config::NodeOptions& options)
-    : profile_(ResolveProfile(options.profile())) {
+    : profile_(ResolveProfile(options.profile())), logger_(node_name) {
   dds::DomainParticipantFactory* factory = dds::DomainParticipantFactory::get_instance();
   if (factory->load_XML_profiles_file(profile_.file) != ReturnCode_t::RETCODE_OK) {
     throw std::runtime_error("Fast DDS rejected the profile file " + profile_.file);
@@ -97,10 +128,30 @@ Participant::Participant(const std::string& node_name, const flowindi::config::N
                              profile_.file);
   }
   qos.name(node_name);
+  if (node_name == "console") {
+    // A console announces a short lease: when it dies, every reader of control/setpoint drops
+    // its writer within 3 s, and the setpoint's exclusive ownership passes to the next console
+    // (Fast DDS 2.9 passes it when the owning writer is removed, not when its liveliness is
+    // lost). Six announcements a lease: a busy host does not lose a live console.
+    auto& discovery = qos.wire_protocol().builtin.discovery_config;
+    discovery.leaseDuration = eprosima::fastrtps::Duration_t(3, 0);
+    discovery.leaseDuration_announcementperiod = eprosima::fastrtps::Duration_t(0, 500'000'000);
+  }
   if (!options.discovery_server().empty()) {
     UseDiscoveryServer(ParseDiscoveryServer(options.discovery_server()), &qos);
   }
-  participant_ = factory->create_participant(options.domain_id(), qos);
+  if (!options.security_dir().empty()) {
+    // Checked here, so that a bad file is refused with its name and the reason (exit 2), not
+    // with Fast DDS's "cannot create participant".
+    security_role_ = SecurityRoleOf(node_name, options.security_role());
+    const SecurityFiles files = FindSecurityFiles(options.security_dir(), security_role_);
+    CheckSecurityFiles(files);
+    EnableSecurity(files, &qos);
+  }
+  // Only the discovery callbacks (which are not masked): every other status goes to the
+  // endpoints' own listeners.
+  participant_ = factory->create_participant(options.domain_id(), qos, this,
+                                             dds::StatusMask::none());
   if (participant_ == nullptr) {
     throw std::runtime_error("cannot create DDS participant '" + node_name + "' on domain " +
                              std::to_string(options.domain_id()) + " with " + profile_.file);
@@ -114,6 +165,7 @@ Participant::Participant(const std::string& node_name, const flowindi::config::N
 }
 
 Participant::~Participant() {
+  participant_->set_listener(nullptr);
   // Endpoints first, then topics, then the participant: this releases the shared-memory
   // segments of data-sharing and the SHM transport.
   participant_->delete_contained_entities();
@@ -141,6 +193,38 @@ dds::Topic* Participant::GetTopic(const std::string& dds_topic_name, dds::TopicD
   if (topic == nullptr) throw std::runtime_error("cannot create DDS topic " + dds_topic_name);
   topics_.emplace(dds_topic_name, topic);
   return topic;
+}
+
+void Participant::on_publisher_discovery(dds::DomainParticipant*,
+                                         eprosima::fastrtps::rtps::WriterDiscoveryInfo&& info) {
+  if (info.status != eprosima::fastrtps::rtps::WriterDiscoveryInfo::DISCOVERED_WRITER) return;
+  std::lock_guard<std::mutex> lock(discovered_mutex_);
+  discovered_writers_[info.info.topicName().to_string()] = GuidText(info.info.guid());
+}
+
+void Participant::on_subscriber_discovery(dds::DomainParticipant*,
+                                          eprosima::fastrtps::rtps::ReaderDiscoveryInfo&& info) {
+  if (info.status != eprosima::fastrtps::rtps::ReaderDiscoveryInfo::DISCOVERED_READER) return;
+  std::lock_guard<std::mutex> lock(discovered_mutex_);
+  discovered_readers_[info.info.topicName().to_string()] = GuidText(info.info.guid());
+}
+
+void Participant::OnIncompatibleQos(const std::string& dds_topic, bool offered,
+                                    const dds::IncompatibleQosStatus& status) {
+  incompatible_qos_.fetch_add(status.total_count_change > 0 ? status.total_count_change : 1);
+  std::string remote = "not yet discovered";
+  {
+    std::lock_guard<std::mutex> lock(discovered_mutex_);
+    const auto& seen = offered ? discovered_readers_ : discovered_writers_;
+    const auto found = seen.find(dds_topic);
+    if (found != seen.end()) remote = found->second;
+  }
+  logger_.Warn("incompatible_qos",
+               {{"direction", offered ? "offered" : "requested"},
+                {"topic", dds_topic},
+                {"policy", QosPolicyName(status.last_policy_id)},
+                {offered ? "remote_reader" : "remote_writer", remote},
+                {"total", static_cast<std::uint64_t>(status.total_count)}});
 }
 
 dds::DataWriterQos Participant::WriterQos(const QosSettings& settings) const {

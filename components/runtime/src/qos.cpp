@@ -32,6 +32,10 @@ void ApplyCommon(const QosSettings& s, Qos* qos) {
   qos->resource_limits().max_samples = s.history_depth;
   // Keep the profile's choice (automatic on one host, off across hosts) only where allowed.
   if (!s.data_sharing) qos->data_sharing().off();
+  qos->ownership().kind =
+      s.exclusive_ownership ? dds::EXCLUSIVE_OWNERSHIP_QOS : dds::SHARED_OWNERSHIP_QOS;
+  qos->liveliness().kind = dds::AUTOMATIC_LIVELINESS_QOS;
+  qos->liveliness().lease_duration = ToDuration(s.liveliness_lease_s);
 }
 
 }  // namespace
@@ -54,6 +58,10 @@ QosSettings SettingsOf(QosPreset preset) {
       s.reliable = true;
       s.transient_local = true;
       s.history_depth = 1;
+      s.exclusive_ownership = true;
+      s.ownership_strength = kPrimaryConsoleStrength;
+      // A console's liveliness is lost 1 s after its process is; the backup then holds.
+      s.liveliness_lease_s = 1.0;
       break;
     case QosPreset::kCommand:
       s.reliable = true;
@@ -94,6 +102,12 @@ QosSettings WithOverrides(QosSettings settings, const QosOverrides& overrides) {
     }
     settings.deadline_s = *overrides.deadline_s;
   }
+  if (overrides.ownership_strength) {
+    if (*overrides.ownership_strength < 0) {
+      throw std::invalid_argument("QoS ownership strength must be >= 0");
+    }
+    settings.ownership_strength = *overrides.ownership_strength;
+  }
   return settings;
 }
 
@@ -107,6 +121,11 @@ void ApplyQos(const QosSettings& settings, dds::DataWriterQos* qos) {
   }
   if (settings.reliable) {
     qos->reliable_writer_qos().times.heartbeatPeriod = ToDuration(settings.heartbeat_period_s);
+  }
+  qos->ownership_strength().value = static_cast<std::uint32_t>(settings.ownership_strength);
+  if (settings.liveliness_lease_s > 0.0) {
+    // Asserted four times a lease, so one lost announcement does not cost the ownership.
+    qos->liveliness().announcement_period = ToDuration(settings.liveliness_lease_s / 4.0);
   }
 }
 

@@ -55,6 +55,7 @@ int main(int argc, char** argv) {
   std::string vehicle;
   std::string profile;
   std::string discovery_server;
+  std::string security_dir;
   unsigned domain = 0;
   CLI::App& cli = app.cli();
   cli.add_option("launch_file", launch_name,
@@ -72,6 +73,9 @@ int main(int argc, char** argv) {
   auto* profile_opt = cli.add_option("--profile", profile, "Override the Fast DDS profile");
   auto* ds_opt = cli.add_option("--discovery-server", discovery_server,
                                 "Discovery server address:port for every node");
+  auto* security_opt = cli.add_option(
+      "--security-dir", security_dir,
+      "DDS Security folder for the nodes on a secure profile (instead of the launch file's)");
   cli.add_flag("--dry-run", dry_run, "Print the commands and exit");
   cli.add_flag("--describe", describe, "Print the launch file's description and variables");
 
@@ -83,6 +87,7 @@ int main(int argc, char** argv) {
     if (domain_opt->count() > 0) options.domain_id = domain;
     if (profile_opt->count() > 0) options.profile = profile;
     if (ds_opt->count() > 0) options.discovery_server = discovery_server;
+    if (security_opt->count() > 0) options.security_dir = security_dir;
 
     const std::string path = ResolveLaunchFile(launch_name);
     auto file = rt::LoadConfigFile<flowindi::config::LaunchFile>(path);

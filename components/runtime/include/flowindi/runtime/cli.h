@@ -45,7 +45,8 @@ class CliApp {
 };
 
 // A node's command line: --config plus the NodeOptions overrides every node shares
-// (--vehicle, --domain, --profile, --discovery-server, --log-level, --log-format, --sim-time).
+// (--vehicle, --domain, --profile, --discovery-server, --log-level, --log-format, --sim-time,
+// --security-dir, --security-role).
 class NodeApp : public CliApp {
  public:
   NodeApp(std::string name, std::string description);
@@ -68,6 +69,8 @@ class NodeApp : public CliApp {
   std::optional<std::string> discovery_server_;
   std::optional<std::string> log_level_;
   std::optional<std::string> log_format_;
+  std::optional<std::string> security_dir_;
+  std::optional<std::string> security_role_;
   bool sim_time_ = false;
 };
 

@@ -25,6 +25,7 @@ struct LaunchOptions {
   std::optional<unsigned> domain_id;
   std::optional<std::string> profile;
   std::optional<std::string> discovery_server;
+  std::optional<std::string> security_dir;
 };
 
 struct PlannedProcess {

@@ -63,7 +63,8 @@ class Publisher final : public eprosima::fastdds::dds::DataWriterListener {
       : participant_(participant), counters_(counters), dds_topic_(dds_topic) {
     eprosima::fastdds::dds::Topic* topic = participant->GetTopic(dds_topic, new PubSubType());
     eprosima::fastdds::dds::StatusMask mask =
-        eprosima::fastdds::dds::StatusMask::publication_matched();
+        eprosima::fastdds::dds::StatusMask::publication_matched()
+        << eprosima::fastdds::dds::StatusMask::offered_incompatible_qos();
     writer_ =
         participant->publisher()->create_datawriter(topic, participant->WriterQos(qos), this, mask);
     if (writer_ == nullptr) throw std::runtime_error("cannot create DDS writer on " + dds_topic);
@@ -122,6 +123,11 @@ class Publisher final : public eprosima::fastdds::dds::DataWriterListener {
       const eprosima::fastdds::dds::PublicationMatchedStatus& status) override {
     matched_.store(status.current_count);
   }
+  void on_offered_incompatible_qos(
+      eprosima::fastdds::dds::DataWriter*,
+      const eprosima::fastdds::dds::OfferedIncompatibleQosStatus& status) override {
+    participant_->OnIncompatibleQos(dds_topic_, true, status);
+  }
   void Count(bool ok) {
     if (ok) {
       published_.fetch_add(1, std::memory_order_relaxed);
@@ -150,6 +156,8 @@ class Subscription final : public eprosima::fastdds::dds::DataReaderListener {
   using Data = typename PubSubType::type;
   using Callback = std::function<void(const Data&, const SampleMeta&)>;
   using DeadlineCallback = std::function<void(std::int32_t total_missed)>;
+  // A matched writer's liveliness changed: how many are alive and how many were lost now.
+  using LivelinessCallback = std::function<void(std::int32_t alive, std::int32_t lost_now)>;
 
   Subscription(Participant* participant, const std::string& dds_topic, const QosSettings& qos,
                TrafficCounters* counters, Callback on_sample)
@@ -161,7 +169,9 @@ class Subscription final : public eprosima::fastdds::dds::DataReaderListener {
     eprosima::fastdds::dds::StatusMask mask =
         eprosima::fastdds::dds::StatusMask::data_available()
         << eprosima::fastdds::dds::StatusMask::subscription_matched()
-        << eprosima::fastdds::dds::StatusMask::requested_deadline_missed();
+        << eprosima::fastdds::dds::StatusMask::requested_deadline_missed()
+        << eprosima::fastdds::dds::StatusMask::requested_incompatible_qos()
+        << eprosima::fastdds::dds::StatusMask::liveliness_changed();
     reader_ = participant->subscriber()->create_datareader(topic, participant->ReaderQos(qos), this,
                                                            mask);
     if (reader_ == nullptr) throw std::runtime_error("cannot create DDS reader on " + dds_topic);
@@ -178,6 +188,12 @@ class Subscription final : public eprosima::fastdds::dds::DataReaderListener {
   void OnDeadlineMissed(DeadlineCallback callback) {
     std::lock_guard<std::mutex> lock(deadline_mutex_);
     on_deadline_ = std::move(callback);
+  }
+
+  // Called (from a DDS thread) when a matched writer becomes alive or loses its liveliness.
+  void OnLivelinessChanged(LivelinessCallback callback) {
+    std::lock_guard<std::mutex> lock(deadline_mutex_);
+    on_liveliness_ = std::move(callback);
   }
 
   std::int32_t matched_writers() const { return matched_.load(); }
@@ -224,15 +240,29 @@ class Subscription final : public eprosima::fastdds::dds::DataReaderListener {
     std::lock_guard<std::mutex> lock(deadline_mutex_);
     if (on_deadline_) on_deadline_(total);
   }
+  void on_liveliness_changed(eprosima::fastdds::dds::DataReader*,
+                             const eprosima::fastdds::dds::LivelinessChangedStatus& status) override {
+    std::lock_guard<std::mutex> lock(deadline_mutex_);
+    if (on_liveliness_) {
+      on_liveliness_(status.alive_count,
+                     status.not_alive_count_change > 0 ? status.not_alive_count_change : 0);
+    }
+  }
+  void on_requested_incompatible_qos(
+      eprosima::fastdds::dds::DataReader*,
+      const eprosima::fastdds::dds::RequestedIncompatibleQosStatus& status) override {
+    participant_->OnIncompatibleQos(dds_topic_, false, status);
+  }
 
   Participant* participant_;
   TrafficCounters* counters_;
   std::string dds_topic_;
   Callback on_sample_;
   DeadlineCallback on_deadline_;
+  LivelinessCallback on_liveliness_;
   eprosima::fastdds::dds::DataReader* reader_ = nullptr;
   std::mutex take_mutex_;
-  std::mutex deadline_mutex_;
+  std::mutex deadline_mutex_;  // guards on_deadline_ and on_liveliness_
   std::atomic<std::int32_t> matched_{0};
   std::atomic<std::uint64_t> received_{0};
   std::atomic<std::int32_t> deadlines_missed_{0};

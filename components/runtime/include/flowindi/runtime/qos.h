@@ -27,7 +27,17 @@ struct QosSettings {
   // abort its readers ("Interprocess mutex timeout ... owner died"), so the topics that carry
   // commands and state, where one crash must not spread, go through the transports instead.
   bool data_sharing = false;
+  // Exclusive ownership (control/setpoint, one operator at a time): a reader takes the samples
+  // of the strongest live writer only, and the next one's once that writer's liveliness is lost
+  // or it is gone. Never a comparison of the samples' stamps.
+  bool exclusive_ownership = false;
+  std::int32_t ownership_strength = 0;  // writers: the higher, the stronger
+  double liveliness_lease_s = 0.0;      // automatic liveliness lease; 0: infinite
 };
+
+// control/setpoint: the primary console's ownership strength and the backup's, lower.
+inline constexpr std::int32_t kPrimaryConsoleStrength = 100;
+inline constexpr std::int32_t kBackupConsoleStrength = 50;
 
 // control/setpoint, on simulation time: how many setpoints a console keeps and a controller
 // reads. A scripted mission sends its scheduled setpoints ahead, several at once, and a
@@ -38,6 +48,7 @@ inline constexpr std::int32_t kScheduledSetpointHistory = 16;
 struct QosOverrides {
   std::optional<std::int32_t> history_depth;
   std::optional<double> deadline_s;
+  std::optional<std::int32_t> ownership_strength;
 };
 
 QosSettings SettingsOf(QosPreset preset);
