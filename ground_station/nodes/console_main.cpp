@@ -58,19 +58,22 @@ void PrintHealthAlerts(gs::ConsoleStatus* status) {
     std::cerr << "flowindi_console: " << alert << std::endl;
 }
 
-// control/setpoint writer of this console. Several consoles may run: the newest setpoint wins.
-// Transient-local durability hands a late controller the last sample of *every* live writer,
-// in no particular order, so a console that sees a newer setpoint from another console
-// withdraws its own (deletes its writer) and the bus holds one current setpoint. Stamps are
-// wall-clock time so consoles on different hosts compare; a tie goes to the larger source id.
+// control/setpoint writer of this console. Several consoles may run, one operator at a time:
+// the topic has exclusive ownership, so a controller takes the setpoints of the strongest live
+// console only (the primary; a backup has a lower strength) and, once that console's
+// liveliness is lost, the next one's. Which setpoint wins never depends on stamps, which come
+// from different clocks (simulation time for a scheduled mission, Unix time otherwise). This
+// console's own reader, with the same QoS, sees what the controller takes: whose setpoints
+// hold the vehicle.
 class SetpointLink final : public gs::SetpointSink {
  public:
   // history_depth: setpoints a controller that matches late still receives (1: the current
   // one; a console scheduling in simulation time keeps every setpoint it sent ahead).
   SetpointLink(rt::Node* node, std::string source, gs::ConsoleStatus* status,
-               std::int32_t history_depth)
-      : node_(node), source_(std::move(source)), status_(status) {
+               std::int32_t history_depth, bool backup)
+      : node_(node), source_(std::move(source)), status_(status), backup_(backup) {
     qos_.history_depth = history_depth;
+    qos_.ownership_strength = backup ? rt::kBackupConsoleStrength : rt::kPrimaryConsoleStrength;
   }
 
   // Console thread only. The lock is not held while writing: Fast DDS delivers to this
@@ -86,16 +89,15 @@ class SetpointLink final : public gs::SetpointSink {
         std::memcpy(own_guid_ + 12, guid.entityId.value, 4);
         has_publisher_ = true;
       }
-      if (request.at_stamp_ns) {
-        // Scheduled in simulation time: the stamp is when it takes effect.
-        setpoint.stamp_ns(*request.at_stamp_ns);
-        setpoint.timing(msgs::SETPOINT_TIMING_AT_STAMP);
-      } else {
-        last_stamp_ns_ = std::max(UnixNowNs(), last_stamp_ns_ + 1);
-        setpoint.stamp_ns(last_stamp_ns_);
-        setpoint.timing(msgs::SETPOINT_TIMING_ON_ARRIVAL);
-      }
-      withdraw_ = false;
+      resend_ = false;
+    }
+    if (request.at_stamp_ns) {
+      // Scheduled in simulation time: the stamp is when it takes effect.
+      setpoint.stamp_ns(*request.at_stamp_ns);
+      setpoint.timing(msgs::SETPOINT_TIMING_AT_STAMP);
+    } else {
+      setpoint.stamp_ns(UnixNowNs());  // for the log only: arbitration is by ownership
+      setpoint.timing(msgs::SETPOINT_TIMING_ON_ARRIVAL);
     }
     setpoint.sequence_number(sequence_++);
     setpoint.flow_radps(request.flow_radps);
@@ -103,38 +105,75 @@ class SetpointLink final : public gs::SetpointSink {
     std::array<char, 16> source{};
     std::copy_n(source_.begin(), std::min<std::size_t>(source_.size(), 15), source.begin());
     setpoint.source(source);
+    last_sent_ = setpoint;
     return publisher_->Publish(setpoint);
   }
 
-  // DDS thread.
+  // DDS thread: a setpoint of the console that holds the vehicle (this one's included).
   void OnBusSetpoint(const msgs::Setpoint& setpoint, const rt::SampleMeta& meta) {
     std::lock_guard<std::mutex> lock(mutex_);
-    if (has_publisher_ && std::memcmp(meta.writer_guid, own_guid_, 16) == 0) return;
-    const std::string other = FromChars(setpoint.source());
-    const bool newer = setpoint.stamp_ns() > last_stamp_ns_ ||
-                       (setpoint.stamp_ns() == last_stamp_ns_ && other > source_);
-    if (!newer) return;
-    status_->OnBusSetpoint(setpoint.flow_radps(), rt::MonotonicClock().NowNs());
-    if (has_publisher_) {
-      withdraw_ = true;
-      overtaken_by_ = other;
+    const bool own = has_publisher_ && std::memcmp(meta.writer_guid, own_guid_, 16) == 0;
+    const std::string holder = own ? source_ : FromChars(setpoint.source());
+    if (!own) status_->OnBusSetpoint(setpoint.flow_radps(), rt::MonotonicClock().NowNs());
+    if (holder != holder_) {
+      holder_ = holder;
+      holder_changed_ = true;
+      status_->OnHolder(holder);
     }
   }
 
-  // Console thread: DDS entities are not deleted from DDS callbacks.
+  // DDS thread: a matched console lost its liveliness. If it held the vehicle, the next
+  // strongest now may; a backup sends its last setpoint again so that it takes effect.
+  // Each reader finds the loss on its own timer, so the setpoint goes out half a lease later,
+  // when every reader that heard the lost console's last assertion has found it too (one that
+  // had not would refuse the sample as coming from a weaker writer).
+  void OnLivelinessLost() {
+    std::lock_guard<std::mutex> lock(mutex_);
+    // Only a backup: the primary is the strongest, its setpoints hold anyway. (This console's
+    // own reader takes its own samples whatever their strength, so it cannot tell.)
+    if (!has_publisher_ || !backup_) return;
+    resend_ = true;
+    resend_at_ = std::chrono::steady_clock::now() + std::chrono::duration_cast<
+                     std::chrono::steady_clock::duration>(std::chrono::duration<double>(
+                     0.5 * rt::SettingsOf(rt::QosPreset::kSetpoint).liveliness_lease_s));
+  }
+
+  // The console's own control/setpoint reader: when it has fewer writers than at the last
+  // look, a console was removed (its participant's lease ran out), and, as after a lost
+  // liveliness, this console's last setpoint goes out again.
+  void WatchWriters(const rt::Subscription<msgs::SetpointPubSubType>* reader) { reader_ = reader; }
+
+  // Console thread: says who holds the vehicle when that changes; re-sends after a loss.
   void Poll() {
-    std::string by;
+    if (reader_ != nullptr) {
+      const std::int32_t writers = reader_->matched_writers();
+      if (writers < writers_seen_) OnLivelinessLost();
+      writers_seen_ = writers;
+    }
+    bool resend = false;
+    std::string holder;
+    bool changed = false;
     {
       std::lock_guard<std::mutex> lock(mutex_);
-      if (!withdraw_ || !has_publisher_) return;
-      withdraw_ = false;
-      has_publisher_ = false;
-      by = overtaken_by_;
+      resend = resend_ && publisher_ != nullptr && std::chrono::steady_clock::now() >= resend_at_;
+      if (resend) resend_ = false;
+      changed = holder_changed_;
+      holder_changed_ = false;
+      holder = holder_;
     }
-    publisher_.reset();
-    node_->log().Info("setpoint_withdrawn", {{"newer_from", by}});
-    std::cout << "console '" << by << "' sent a newer setpoint; this console's setpoint is "
-              << "withdrawn from the bus" << std::endl;
+    if (changed) {
+      node_->log().Info("setpoint_holder", {{"console", holder}, {"this_console", source_}});
+      std::cout << (holder == source_ ? "this console ('" + holder + "') holds the vehicle"
+                                      : "console '" + holder + "' holds the vehicle")
+                << std::endl;
+    }
+    if (resend) {
+      last_sent_.sequence_number(sequence_++);
+      if (last_sent_.timing() == msgs::SETPOINT_TIMING_ON_ARRIVAL) last_sent_.stamp_ns(UnixNowNs());
+      publisher_->Publish(last_sent_);
+      node_->log().Info("setpoint_resent", {{"reason", "the console holding the vehicle lost "
+                                                       "its liveliness"}});
+    }
   }
 
   // Console thread: waits until every matched controller acknowledged what was sent.
@@ -165,15 +204,20 @@ class SetpointLink final : public gs::SetpointSink {
   rt::Node* node_;
   std::string source_;
   gs::ConsoleStatus* status_;
+  bool backup_;
   rt::QosOverrides qos_;
   std::unique_ptr<rt::Publisher<msgs::SetpointPubSubType>> publisher_;  // console thread
   std::uint64_t sequence_ = 0;                                          // console thread
+  msgs::Setpoint last_sent_;                                            // console thread
+  const rt::Subscription<msgs::SetpointPubSubType>* reader_ = nullptr;  // console thread
+  std::int32_t writers_seen_ = 0;                                       // console thread
   std::mutex mutex_;  // guards what the DDS thread reads and writes below
   bool has_publisher_ = false;
   std::uint8_t own_guid_[16] = {};
-  std::int64_t last_stamp_ns_ = 0;
-  bool withdraw_ = false;
-  std::string overtaken_by_;
+  std::string holder_;
+  bool holder_changed_ = false;
+  bool resend_ = false;
+  std::chrono::steady_clock::time_point resend_at_;
 };
 
 // The live status line: the terminal's top row, kept out of the scrolling region so the
@@ -226,7 +270,7 @@ class StatusLine {
 // ---- line editing (libedit's native API) ----------------------------------------------------
 //
 // el_gets() blocks in the console thread; libedit reads each key through ReadKey(), which waits
-// on stdin in short slices and, between keys, redraws the status line, withdraws a superseded
+// on stdin in short slices and, between keys, redraws the status line, says who holds the vehicle, re-sends a
 // setpoint and notices SIGINT/SIGTERM (then reports end of input). All terminal output thus
 // comes from one thread, after libedit has flushed its own.
 
@@ -444,10 +488,14 @@ int main(int argc, char** argv) {
   std::string console_id_cli;
   double deliver_timeout_s = 5.0;
   double schedule_lead_s = 0.5;
+  bool backup = false;
   app.cli().add_option("--script", script_path, "Run the commands of this file, then exit");
   app.cli().add_option("-e,--execute", execute,
                        "Run this command (repeatable, in order), then exit");
   app.cli().add_flag("--no-status-line", no_status_line, "Interactive: no live status line");
+  app.cli().add_flag("--backup", backup,
+                     "Backup console: its setpoints take effect only once the primary console's "
+                     "liveliness is lost (control/setpoint ownership strength 50, primary 100)");
   app.cli().add_option("--console-id", console_id_cli,
                        "Setpoint.source of this console (<= 15 chars)");
   app.cli()
@@ -488,7 +536,7 @@ int main(int argc, char** argv) {
     // Scheduled setpoints go out ahead, several at once: a controller matching after them
     // must still get them all, in order.
     SetpointLink link(&node, source, &status,
-                      cfg.node.use_sim_time() ? rt::kScheduledSetpointHistory : 1);
+                      cfg.node.use_sim_time() ? rt::kScheduledSetpointHistory : 1, backup);
     const auto now = [] { return rt::MonotonicClock().NowNs(); };
     auto telemetry = node.Subscribe<msgs::TelemetryPubSubType>(
         rt::topic::kControlTelemetry, [&](const msgs::Telemetry& t, const rt::SampleMeta&) {
@@ -526,6 +574,10 @@ int main(int argc, char** argv) {
     auto setpoints = node.Subscribe<msgs::SetpointPubSubType>(
         rt::topic::kControlSetpoint,
         [&](const msgs::Setpoint& s, const rt::SampleMeta& meta) { link.OnBusSetpoint(s, meta); });
+    setpoints->OnLivelinessChanged([&](std::int32_t, std::int32_t lost_now) {
+      if (lost_now > 0) link.OnLivelinessLost();
+    });
+    link.WatchWriters(setpoints.get());
 
     const bool interactive = !scripted && ::isatty(STDIN_FILENO) != 0;
     const bool show_status = interactive && !no_status_line && ::isatty(STDOUT_FILENO) != 0 &&

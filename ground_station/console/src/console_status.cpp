@@ -83,6 +83,11 @@ void ConsoleStatus::OnBusSetpoint(const std::array<double, 3>& flow_radps, std::
   current_setpoint_ = flow_radps;
 }
 
+void ConsoleStatus::OnHolder(const std::string& console_id) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  holder_ = console_id;
+}
+
 void ConsoleStatus::OnSent(const std::array<double, 3>& flow_radps) {
   std::lock_guard<std::mutex> lock(mutex_);
   current_setpoint_ = flow_radps;
@@ -150,6 +155,7 @@ std::string ConsoleStatus::StatusLine(std::int64_t now_ns) const {
   } else {
     line << ", vehicle ?";
   }
+  if (!holder_.empty()) line << " | held by " << holder_;
   for (const auto& [node, entry] : health_) {
     if (entry.first.state == kHealthError && now_ns - entry.second <= 3 * link_timeout_ns_)
       line << " | " << node << " ERROR: " << entry.first.detail;

@@ -57,6 +57,8 @@ class ConsoleStatus {
   void OnHealth(const std::string& node, const HealthView& health, std::int64_t now_ns);
   // A setpoint seen on the bus (this console's own or another's).
   void OnBusSetpoint(const std::array<double, 3>& flow_radps, std::int64_t now_ns);
+  // The console whose setpoints the vehicle takes (control/setpoint's owner), by its id.
+  void OnHolder(const std::string& console_id);
   // What this console last sent.
   void OnSent(const std::array<double, 3>& flow_radps);
 
@@ -86,6 +88,7 @@ class ConsoleStatus {
   FlowView flow_;
   std::int64_t flow_ns_ = -1;
   std::map<std::string, std::pair<HealthView, std::int64_t>> health_;
+  std::string holder_;
   std::map<std::string, std::string> alerted_;  // node -> the ERROR detail last alerted
   std::vector<std::string> alerts_;
   std::array<double, 3> current_setpoint_{};
