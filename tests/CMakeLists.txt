@@ -1,6 +1,6 @@
 # Tests and benchmarks (DESIGN.md §11). Each area lives in its own folder with its own
 # CMakeLists.txt; ctest labels: runtime, controller, simulation, vision, estimator,
-# ground_station, hal, integration, hil, campaign.
+# ground_station, hal, integration, hil, campaign, security.
 set(FLOWINDI_TEST_SUPPORT_DIR ${CMAKE_CURRENT_SOURCE_DIR}/support)
 add_library(flowindi_test_support STATIC support/test_support.cpp)
 target_include_directories(flowindi_test_support PUBLIC ${FLOWINDI_TEST_SUPPORT_DIR})
@@ -9,7 +9,7 @@ flowindi_warnings(flowindi_test_support)
 
 # tests/<kind>/<area>/CMakeLists.txt, for every area that has one.
 set(FLOWINDI_TEST_AREAS runtime controller simulation vision estimator ground_station hal launch
-  campaign)
+  campaign security)
 if(FLOWINDI_ONBOARD_ONLY)
   # The onboard set only: no simulator, no ground station, no multi-process scenarios.
   set(FLOWINDI_TEST_AREAS runtime controller vision estimator hal)

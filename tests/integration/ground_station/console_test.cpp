@@ -161,45 +161,43 @@ TEST_F(ConsoleProcess, ScriptedWaitEndsOnTheControllersTelemetry) {
       << stuck.err;
 }
 
-TEST_F(ConsoleProcess, LastSetpointWinsAndALateControllerReceivesIt) {
-  // GIVEN console A sends hover, and 1.5 s later console B sends land -0.2; both stay up
+TEST_F(ConsoleProcess, ThePrimaryConsoleHoldsTheVehicleOverABackup) {
+  // GIVEN primary console A sends hover, and 1.5 s later backup console B sends land -0.2,
+  // with a stamp newer than A's; both stay up
   SetpointListener early(&node_);
   rt::ProcessSpec a;
   a.executable = Binary("flowindi_console");
   a.args = Args({"--console-id", "alpha", "-e", "hover", "-e", "sleep 7"});
   rt::ProcessSpec b;
   b.executable = Binary("flowindi_console");
-  b.args = Args({"--console-id", "bravo", "-e", "sleep 1.5", "-e", "land -0.2", "-e", "sleep 5.5"});
+  b.args = Args({"--console-id", "bravo", "--backup", "-e", "sleep 1.5", "-e", "land -0.2", "-e",
+                 "sleep 5.5"});
   std::mutex mutex;
-  std::string a_log;
-  rt::Subprocess console_a(a, [&](const std::string& line, bool) {
+  std::string b_log;
+  rt::Subprocess console_a(a, [](const std::string&, bool) {});
+  rt::Subprocess console_b(b, [&](const std::string& line, bool) {
     std::lock_guard<std::mutex> lock(mutex);
-    a_log += line + "\n";
+    b_log += line + "\n";
   });
-  rt::Subprocess console_b(b, [](const std::string&, bool) {});
   // WHEN a controller starts late, after both have sent
-  ASSERT_TRUE(early.WaitForCount(2, 20.0)) << early.samples().size();
-  std::this_thread::sleep_for(std::chrono::milliseconds(800));
+  ASSERT_TRUE(early.WaitForCount(1, 20.0)) << early.samples().size();
+  std::this_thread::sleep_for(std::chrono::milliseconds(2300));
   rt::Node late_node("controller_late", options_);
   SetpointListener late(&late_node);
   std::this_thread::sleep_for(std::chrono::seconds(2));
-  // THEN a reader present throughout saw hover, then land, in that order
+  // THEN a reader present throughout took A's hover only: B's newer landing never held
   const auto seen = early.samples();
-  ASSERT_EQ(seen.size(), 2u);
+  ASSERT_EQ(seen.size(), 1u);
   EXPECT_EQ(seen[0].mode_request(), msgs::MODE_REQUEST_HOVER);
-  EXPECT_EQ(seen[1].mode_request(), msgs::MODE_REQUEST_LAND);
-  EXPECT_LT(seen[0].stamp_ns(), seen[1].stamp_ns());
-  // AND the late controller received exactly the current setpoint: B's landing, not A's hover
+  EXPECT_EQ(std::string(seen[0].source().data()), "alpha");
+  // AND the late controller holds A's hover as the current setpoint
   const auto current = late.samples();
-  ASSERT_EQ(current.size(), 1u);
-  EXPECT_EQ(current[0].mode_request(), msgs::MODE_REQUEST_LAND);
-  EXPECT_DOUBLE_EQ(current[0].flow_radps()[2], -0.2);
-  EXPECT_EQ(std::string(current[0].source().data()), "bravo");
+  ASSERT_GE(current.size(), 1u);
+  EXPECT_EQ(current.back().mode_request(), msgs::MODE_REQUEST_HOVER);
+  EXPECT_EQ(std::string(current.back().source().data()), "alpha");
   EXPECT_EQ(console_a.Wait(std::chrono::seconds(20)).value_or(-1), 0);
   EXPECT_EQ(console_b.Wait(std::chrono::seconds(20)).value_or(-1), 0);
+  // AND the backup said who holds the vehicle
   std::lock_guard<std::mutex> lock(mutex);
-  EXPECT_NE(
-      a_log.find("console 'bravo' sent a newer setpoint; this console's setpoint is withdrawn"),
-      std::string::npos)
-      << a_log;
+  EXPECT_NE(b_log.find("console 'alpha' holds the vehicle"), std::string::npos) << b_log;
 }

@@ -43,6 +43,42 @@ TEST(QosPresets, MatchTheTopicTableOfTheDesign) {
   }
 }
 
+TEST(QosPresets, SetpointsHaveOneOwnerAndTheBackupIsWeaker) {
+  // GIVEN the setpoint preset, and the backup console's override of its strength
+  const QosSettings primary = SettingsOf(QosPreset::kSetpoint);
+  QosOverrides backup_override;
+  backup_override.ownership_strength = kBackupConsoleStrength;
+  const QosSettings backup = WithOverrides(primary, backup_override);
+  // WHEN applied to a writer and a reader
+  dds::DataWriterQos primary_writer;
+  dds::DataWriterQos backup_writer;
+  dds::DataReaderQos reader;
+  ApplyQos(primary, &primary_writer);
+  ApplyQos(backup, &backup_writer);
+  ApplyQos(primary, &reader);
+  // THEN both ends are exclusive, the backup weaker than the primary, and a dead console's
+  // ownership lapses after a 1 s lease, asserted four times a lease
+  EXPECT_EQ(primary_writer.ownership().kind, dds::EXCLUSIVE_OWNERSHIP_QOS);
+  EXPECT_EQ(reader.ownership().kind, dds::EXCLUSIVE_OWNERSHIP_QOS);
+  EXPECT_EQ(primary_writer.ownership_strength().value,
+            static_cast<std::uint32_t>(kPrimaryConsoleStrength));
+  EXPECT_EQ(backup_writer.ownership_strength().value,
+            static_cast<std::uint32_t>(kBackupConsoleStrength));
+  EXPECT_LT(kBackupConsoleStrength, kPrimaryConsoleStrength);
+  EXPECT_EQ(primary_writer.liveliness().kind, dds::AUTOMATIC_LIVELINESS_QOS);
+  EXPECT_EQ(primary_writer.liveliness().lease_duration.to_ns(), 1'000'000'000);
+  EXPECT_EQ(reader.liveliness().lease_duration.to_ns(), 1'000'000'000);
+  EXPECT_EQ(primary_writer.liveliness().announcement_period.to_ns(), 250'000'000);
+  // AND every other topic keeps shared ownership
+  dds::DataReaderQos command_reader;
+  ApplyQos(SettingsOf(QosPreset::kCommand), &command_reader);
+  EXPECT_EQ(command_reader.ownership().kind, dds::SHARED_OWNERSHIP_QOS);
+  // AND a negative strength is refused
+  QosOverrides negative;
+  negative.ownership_strength = -1;
+  EXPECT_THROW(WithOverrides(primary, negative), std::invalid_argument);
+}
+
 TEST(QosPresets, BecomeFastDdsWriterAndReaderQos) {
   // GIVEN the command preset WHEN applied to DDS QoS objects THEN every policy is set
   const QosSettings command = SettingsOf(QosPreset::kCommand);
