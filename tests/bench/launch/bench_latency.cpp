@@ -31,6 +31,10 @@
 // BM_HopLatency/<profile>: one DDS hop between two processes, nothing else running (the floor
 // under each of the pipeline's hops).
 //
+// `secure` (BM_HopLatency/secure, BM_PipelineLatency/secure/one_core) is shm_udp with DDS
+// Security: every participant authenticated, every message encrypted with its role's keys
+// (made for the run by deploy/security/make-keys); compare with shm_udp of the same run.
+//
 // BM_WakeLatency/<cores>: no DDS at all, one process waking another through a pipe at the
 // pipeline's 90 Hz, on one core or across two: what the kernel (and a hypervisor under it)
 // charges for a wake-up from idle, the floor under everything above.
@@ -54,6 +58,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <cstdlib>
 #include <ctime>
 #include <filesystem>
 #include <iostream>
@@ -99,14 +104,35 @@ constexpr double kFps = 90.0;
 constexpr int kImuPerFrame = 5;     // 450 Hz IMU, phase-locked to the frames
 constexpr int kPeriodFrames = 900;  // the sway repeats every 10 s: pre-render one period
 
-// The options of the bench's own nodes: the run's vehicle, domain and profile, quiet logs.
+// The secure profile's keys (deploy/security/make-keys), made once per run for every vehicle
+// of the domain, and handed to the echo process through the environment.
+constexpr const char* kSecurityDirVariable = "FLOWINDI_BENCH_SECURITY_DIR";
+std::string BenchSecurityDir() {
+  if (const char* dir = std::getenv(kSecurityDirVariable)) return dir;
+  static flowindi::testing::TempDir keys("flowindi_bench_keys");
+  const std::string dir = keys.path() + "/keys";
+  const auto made = flowindi::testing::RunCommand(
+      flowindi::testing::SourceDir() + "/deploy/security/make-keys",
+      {"--vehicle", "*", "--domain", std::to_string(flowindi::testing::UniqueDomain()), dir}, 120);
+  if (made.exit_status != 0) throw std::runtime_error("make-keys failed: " + made.err);
+  ::setenv(kSecurityDirVariable, dir.c_str(), 1);
+  return dir;
+}
+
+// The options of the bench's own nodes: the run's vehicle, domain and profile, quiet logs; on
+// the secure profile, the keys of `role`.
 flowindi::config::NodeOptions BenchNodeOptions(const std::string& vehicle, unsigned domain,
-                                               const std::string& profile) {
+                                               const std::string& profile,
+                                               const std::string& role = "simulation") {
   flowindi::config::NodeOptions options;
   options.set_vehicle(vehicle);
   options.set_domain_id(domain);
   options.set_profile(profile);
   options.set_log_level("warn");
+  if (rt::IsSecureProfile(profile)) {
+    options.set_security_dir(BenchSecurityDir());
+    options.set_security_role(role);
+  }
   return options;
 }
 
@@ -352,11 +378,13 @@ void BM_PipelineLatency(benchmark::State& state, const PipelineCase& run) {
   const std::string vehicle = flowindi::testing::UniqueVehicle("latency_" + profile);
   const std::string domain = std::to_string(flowindi::testing::UniqueDomain());
   const auto node_args = [&](const std::string& config) {
-    return std::vector<std::string>{"--config",    rt::ShareFile("config/" + config),
-                                    "--vehicle",   vehicle,
-                                    "--domain",    domain,
-                                    "--profile",   profile,
-                                    "--log-level", "warn"};
+    std::vector<std::string> args = {"--config",    rt::ShareFile("config/" + config),
+                                     "--vehicle",   vehicle,
+                                     "--domain",    domain,
+                                     "--profile",   profile,
+                                     "--log-level", "warn"};
+    if (rt::IsSecureProfile(profile)) args.insert(args.end(), {"--security-dir", BenchSecurityDir()});
+    return args;
   };
 
   // Pre-render one period of the sway.
@@ -595,7 +623,7 @@ void BM_PipelineLatency(benchmark::State& state, const PipelineCase& run) {
 // carries its arrival time. Counters: there (flow/state write -> echo), back (command write ->
 // bench), both one way, in µs. The floor under each of the pipeline's hops.
 int RunEcho(const std::string& profile, const std::string& vehicle, unsigned domain) {
-  rt::Node node("latency_echo", BenchNodeOptions(vehicle, domain, profile));
+  rt::Node node("latency_echo", BenchNodeOptions(vehicle, domain, profile, "controller"));
   auto pong = node.Advertise<msg::CommandPubSubType>(rt::topic::kControlCommand);
   msg::Command reply;
   auto ping = node.Subscribe<msg::FlowStatePubSubType>(
@@ -613,6 +641,7 @@ void BM_HopLatency(benchmark::State& state, const std::string& profile) {
   constexpr int kPings = 3000;
   const std::string vehicle = flowindi::testing::UniqueVehicle("hop_" + profile);
   const unsigned domain = flowindi::testing::UniqueDomain();
+  if (rt::IsSecureProfile(profile)) BenchSecurityDir();  // before the echo starts
   rt::Subprocess echo(
       rt::ProcessSpec{
           "/proc/self/exe", {"--echo", profile, vehicle, std::to_string(domain)}, {}, "", {}},
@@ -868,7 +897,8 @@ void RegisterCases() {
   const auto once = [](benchmark::internal::Benchmark* b) {
     b->Iterations(1)->Unit(benchmark::kSecond)->UseRealTime();
   };
-  for (const char* profile : {"shm", "shm_udp", "udp"}) {
+  // secure: shm_udp with DDS Security, the plain case to compare it with.
+  for (const char* profile : {"shm", "shm_udp", "udp", "secure"}) {
     once(benchmark::RegisterBenchmark((std::string("BM_HopLatency/") + profile).c_str(),
                                       BM_HopLatency, std::string(profile)));
   }
@@ -884,6 +914,7 @@ void RegisterCases() {
       {"shm/any_core", {"shm", false, false}},
       {"shm_udp/one_core", {"shm_udp", true, false}},
       {"udp/one_core", {"udp", true, false}},
+      {"secure/one_core", {"secure", true, false}},
       {"shm/one_core/breakdown", {"shm", true, true}},
       {"shm/one_core/bridge", {"shm", true, false, true}},
   };

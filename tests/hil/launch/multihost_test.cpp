@@ -381,6 +381,45 @@ class MultiHost : public ::testing::Test {
         << banner;
   }
 
+  // Records what crosses the ground station's interface (flowindi_wire_capture, a raw packet
+  // socket in its namespace) until StopCapture(), which returns the bytes of every frame.
+  void StartCapture() {
+    rt::ProcessSpec spec;
+    spec.wrapper = {"ip", "netns", "exec", Host("gs")};
+    spec.executable = Binary("flowindi_wire_capture");
+    spec.args = {"--interface", "eth0", "--out", dir_.path() + "/gs_wire.bin"};
+    capture_ = std::make_unique<rt::Subprocess>(spec, capture_output_.Handler());
+    const auto deadline = std::chrono::steady_clock::now() + std::chrono::seconds(20);
+    while (capture_output_.Get().find("capturing eth0") == std::string::npos) {
+      ASSERT_TRUE(capture_->Running()) << capture_output_.Get();
+      ASSERT_LT(std::chrono::steady_clock::now(), deadline) << capture_output_.Get();
+      std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    }
+  }
+  std::string StopCapture() {
+    if (!capture_) return {};
+    capture_->Signal(SIGTERM);
+    EXPECT_EQ(capture_->Wait(std::chrono::seconds(10)), std::optional<int>(0))
+        << capture_output_.Get();
+    capture_->Stop(std::chrono::seconds(1));
+    capture_.reset();
+    return ReadFile(dir_.path() + "/gs_wire.bin");
+  }
+  // What of a setpoint or telemetry shows in plaintext on the wire: the vehicle's name (in
+  // every topic name), the console's source id, and the bytes of theta_z* = -0.05 rad/s (a
+  // double in the setpoint and in every telemetry sample of that phase).
+  std::vector<std::string> PlaintextSeen(const std::string& wire) const {
+    std::vector<std::string> seen;
+    if (wire.find(vehicle_) != std::string::npos) seen.push_back("vehicle name " + vehicle_);
+    if (wire.find("console-") != std::string::npos) seen.push_back("setpoint source console-");
+    const double slow = kSlowDescentRadps;
+    if (wire.find(std::string(reinterpret_cast<const char*>(&slow), sizeof(slow))) !=
+        std::string::npos) {
+      seen.push_back("theta_z* -0.05 as a double");
+    }
+    return seen;
+  }
+
   // Runs flight.pbtxt with each host role in its namespace; returns the launcher's output.
   flowindi::testing::CommandResult Fly(const std::string& profile,
                                        const std::vector<std::string>& extra) {
@@ -565,6 +604,8 @@ class MultiHost : public ::testing::Test {
   std::set<std::string> shm_used_;  // by the test's processes, known after TakeDownHosts()
   std::unique_ptr<rt::Subprocess> discovery_server_;
   flowindi::testing::CapturedOutput discovery_output_;
+  std::unique_ptr<rt::Subprocess> capture_;
+  flowindi::testing::CapturedOutput capture_output_;
 };
 
 // GIVEN three hosts on one network with multicast, the ground station 20 ms / 5 % away
@@ -572,8 +613,32 @@ class MultiHost : public ::testing::Test {
 // THEN it lands softly at the commanded divergence and every setpoint change arrives
 TEST_F(MultiHost, UdpProfileLandsAndSetpointChangesArriveOverTheImpairedLink) {
   ASSERT_NO_FATAL_FAILURE(BringUpHosts(/*multicast=*/true));
+  ASSERT_NO_FATAL_FAILURE(StartCapture());
   const auto run = Fly("udp", {});
+  const std::string wire = StopCapture();
   ExpectLandedWithSetpointChanges(run, "udp");
+  // AND, on this plain profile, the capture shows the setpoints and telemetry in plaintext:
+  // what the secure case below must not show
+  EXPECT_EQ(PlaintextSeen(wire).size(), 3u) << wire.size() << " bytes captured";
+}
+
+// GIVEN the same three hosts and impaired ground-station link, and a security folder
+// WHEN the flight runs on the secure_udp profile (every node authenticated with its role's
+//      certificate, every RTPS message encrypted), the ground station's wire captured
+// THEN it lands with every setpoint change, and no setpoint or telemetry byte is in plaintext
+TEST_F(MultiHost, SecureProfileLandsOverTheImpairedLinkWithNothingInPlaintext) {
+  ASSERT_NO_FATAL_FAILURE(BringUpHosts(/*multicast=*/true));
+  const std::string keys = dir_.path() + "/keys";
+  const auto made = RunCommand(flowindi::testing::SourceDir() + "/deploy/security/make-keys",
+                               {"--vehicle", vehicle_, "--domain", domain_, keys}, 120.0);
+  ASSERT_EQ(made.exit_status, 0) << made.err;
+  ASSERT_NO_FATAL_FAILURE(StartCapture());
+  const auto run = Fly("secure_udp", {"--security-dir", keys});
+  const std::string wire = StopCapture();
+  ExpectLandedWithSetpointChanges(run, "secure_udp");
+  EXPECT_GT(wire.size(), 100000u);
+  const std::vector<std::string> seen = PlaintextSeen(wire);
+  EXPECT_TRUE(seen.empty()) << "in plaintext on the wire: " << seen.front();
 }
 
 // GIVEN three hosts on a network that carries no multicast, the ground station 20 ms / 5 % away
