@@ -9,7 +9,7 @@ Usage: deploy/test.sh [ctest arguments...]
 Installs what is missing (deploy/bootstrap.sh), builds in ./build (FLOWINDI_BUILD_DIR) and
 runs ctest on all tests, or on those the arguments select (-L <label>, -R <regex>).
 Labels: runtime controller simulation vision estimator ground_station hal campaign integration
-hil.
+hil security.
 TXT
   exit 0
 fi

@@ -58,7 +58,8 @@ TEST(IncompatibleQos, TheControllerLogsAndCountsEachRefusedMatch) {
   ASSERT_TRUE(WaitUntil([&] { return health->matched_writers() > 0; }, 30.0));
 
   // WHEN the client offers a volatile setpoint writer (the controller requests transient
-  // local), an XCDR2-only one, and requests the command with a deadline shorter than offered
+  // local), a best-effort one (it requests reliable), and requests the command with a deadline
+  // shorter than offered
   rt::Participant& p = client.participant();
   dds::Topic* setpoint_topic =
       p.GetTopic(client.DdsTopic(rt::topic::kControlSetpoint), new msg::SetpointPubSubType());
@@ -66,10 +67,11 @@ TEST(IncompatibleQos, TheControllerLogsAndCountsEachRefusedMatch) {
   volatile_qos.durability().kind = dds::VOLATILE_DURABILITY_QOS;
   dds::DataWriter* volatile_writer = p.publisher()->create_datawriter(setpoint_topic, volatile_qos);
   ASSERT_NE(volatile_writer, nullptr);
-  dds::DataWriterQos xcdr2_qos = p.WriterQos(rt::SettingsOf(rt::QosPreset::kSetpoint));
-  xcdr2_qos.representation().m_value = {dds::XCDR2_DATA_REPRESENTATION};
-  dds::DataWriter* xcdr2_writer = p.publisher()->create_datawriter(setpoint_topic, xcdr2_qos);
-  ASSERT_NE(xcdr2_writer, nullptr);
+  dds::DataWriterQos best_effort_qos = p.WriterQos(rt::SettingsOf(rt::QosPreset::kSetpoint));
+  best_effort_qos.reliability().kind = dds::BEST_EFFORT_RELIABILITY_QOS;
+  dds::DataWriter* best_effort_writer =
+      p.publisher()->create_datawriter(setpoint_topic, best_effort_qos);
+  ASSERT_NE(best_effort_writer, nullptr);
   dds::Topic* command_topic =
       p.GetTopic(client.DdsTopic(rt::topic::kControlCommand), new msg::CommandPubSubType());
   dds::DataReaderQos impatient = p.ReaderQos(rt::SettingsOf(rt::QosPreset::kCommand));
@@ -88,8 +90,8 @@ TEST(IncompatibleQos, TheControllerLogsAndCountsEachRefusedMatch) {
             std::string::npos)
       << log;
   EXPECT_NE(log.find("incompatible_qos direction=requested topic=" + setpoint +
-                     " policy=DATA_REPRESENTATION remote_writer=" +
-                     GuidText(xcdr2_writer->guid())),
+                     " policy=RELIABILITY remote_writer=" +
+                     GuidText(best_effort_writer->guid())),
             std::string::npos)
       << log;
   EXPECT_NE(log.find("incompatible_qos direction=offered topic=" +
@@ -98,7 +100,7 @@ TEST(IncompatibleQos, TheControllerLogsAndCountsEachRefusedMatch) {
             std::string::npos)
       << log;
   p.publisher()->delete_datawriter(volatile_writer);
-  p.publisher()->delete_datawriter(xcdr2_writer);
+  p.publisher()->delete_datawriter(best_effort_writer);
   p.subscriber()->delete_datareader(impatient_reader);
   EXPECT_EQ(controller.Stop(), 0) << log;
 }

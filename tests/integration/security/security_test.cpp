@@ -289,12 +289,18 @@ TEST_F(Security, KillingThePrimaryConsoleHandsTheVehicleToTheBackup) {
             << std::endl;
   EXPECT_GT(handover_s, 2.0);
   EXPECT_LT(handover_s, 5.0);
-  // AND the controller took it: the primary's arm, then the backup's (sent again on a lost
-  // liveliness and on the removal: once or twice)
+  // AND the controller took it: the primary's arm, then the backup's, sent again on each loss
+  // it saw (the primary's liveliness, its removal); none of the backup's before the kill
   const std::uint64_t samples_after = health.samples();
   ASSERT_TRUE(health.WaitForSamples(samples_after + 3, 10.0));
+  const std::string backup_log = backup_out.Get();
+  std::uint64_t resent = 0;
+  for (std::size_t at = 0; (at = backup_log.find("setpoint_resent", at)) != std::string::npos;
+       ++at) {
+    ++resent;
+  }
   EXPECT_GE(health.messages_in(), 2u) << controller_out.Get();
-  EXPECT_LE(health.messages_in(), 3u) << controller_out.Get();
+  EXPECT_LE(health.messages_in(), 1u + resent) << controller_out.Get();
   EXPECT_NE(backup_out.Get().find("this console ('backup') holds the vehicle"), std::string::npos)
       << backup_out.Get();
   backup.Stop();
