@@ -405,12 +405,21 @@ class MultiHost : public ::testing::Test {
     capture_.reset();
     return ReadFile(dir_.path() + "/gs_wire.bin");
   }
-  // What of a setpoint or telemetry shows in plaintext on the wire: the vehicle's name (in
-  // every topic name), the console's source id, and the bytes of theta_z* = -0.05 rad/s (a
-  // double in the setpoint and in every telemetry sample of that phase).
+  // What of a setpoint or telemetry shows in plaintext on the wire: the vehicle's name in a
+  // topic name (discovery, samples), the console's source id, and the bytes of theta_z* = -0.05
+  // rad/s (a double in the setpoint and in every telemetry sample of that phase). The name in
+  // a permissions document does not count: DDS Security's handshake carries each participant's
+  // signed permissions in clear, and they name the topics it may use ("<topic>rt/<vehicle>/").
   std::vector<std::string> PlaintextSeen(const std::string& wire) const {
     std::vector<std::string> seen;
-    if (wire.find(vehicle_) != std::string::npos) seen.push_back("vehicle name " + vehicle_);
+    const std::string granted = "<topic>rt/";
+    for (std::size_t at = wire.find(vehicle_); at != std::string::npos;
+         at = wire.find(vehicle_, at + 1)) {
+      if (at < granted.size() || wire.compare(at - granted.size(), granted.size(), granted) != 0) {
+        seen.push_back("vehicle name " + vehicle_ + " outside a permissions document");
+        break;
+      }
+    }
     if (wire.find("console-") != std::string::npos) seen.push_back("setpoint source console-");
     const double slow = kSlowDescentRadps;
     if (wire.find(std::string(reinterpret_cast<const char*>(&slow), sizeof(slow))) !=
