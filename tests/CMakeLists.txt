@@ -1,6 +1,6 @@
 # Tests and benchmarks (DESIGN.md §11). Each area lives in its own folder with its own
 # CMakeLists.txt; ctest labels: runtime, controller, simulation, vision, estimator,
-# ground_station, hal, integration, hil, campaign, fuzz.
+# ground_station, hal, integration, hil, campaign, fuzz, security.
 if(FLOWINDI_FUZZ)
   add_subdirectory(fuzz)  # the fuzz build (deploy/fuzz.sh) builds the libFuzzer binaries only
   return()
@@ -13,7 +13,7 @@ flowindi_warnings(flowindi_test_support)
 
 # tests/<kind>/<area>/CMakeLists.txt, for every area that has one.
 set(FLOWINDI_TEST_AREAS runtime controller simulation vision estimator ground_station hal launch
-  campaign faults)
+  campaign faults security)
 if(FLOWINDI_ONBOARD_ONLY)
   # The onboard set only: no simulator, no ground station, no multi-process scenarios.
   set(FLOWINDI_TEST_AREAS runtime controller vision estimator hal)
