@@ -32,6 +32,8 @@ VisionParams ToParams(const flowindi::config::VisionConfig& config) {
   p.tracking.min_eigenvalue = t.min_eigenvalue();
   p.tracking.max_forward_backward_error_px = t.max_forward_backward_error_px();
   p.tracking.predict_motion = t.predict_motion();
+  p.tracking.keyframe_interval = t.keyframe_interval();
+  p.tracking.max_keyframes = t.max_keyframes();
   p.flow.lateral_statistic = Statistic(config.flow().lateral_statistic());
   p.flow.min_inliers = config.flow().min_inliers();
   const auto& r = config.derotation();
@@ -51,6 +53,10 @@ VisionParams ToParams(const flowindi::config::VisionConfig& config) {
   p.divergence.weighting = v.weighting() == flowindi::config::VisionDivergence::UNIFORM
                                ? PairWeighting::kUniform
                                : PairWeighting::kLengthSquared;
+  p.divergence.fit = v.fit() == flowindi::config::VisionDivergence::PAIRS
+                        ? DivergenceFit::kPairs
+                        : DivergenceFit::kRobustSimilarity;
+  p.divergence.robust_threshold = v.robust_threshold();
   p.divergence.min_pairs = v.min_pairs();
   p.divergence.sample_seed = v.sample_seed();
   p.divergence.slope_compensation = v.slope_compensation();

@@ -27,6 +27,57 @@ SizeDivergence::SizeDivergence(const VisionParams::Divergence& params, std::uint
   ratios_.reserve(most);
   if (params.weighting == PairWeighting::kLengthSquared) weights_.reserve(most);
   if (params.slope_compensation > 0.0) directions_.reserve(most);
+  for (auto* v : {&corner_weights_, &residuals_, &sorted_}) v->reserve(max_points);
+}
+
+SizeDivergence::Result SizeDivergence::RobustSimilarity(const Eigen::Vector2d* previous,
+                                                        const Eigen::Vector2d* current,
+                                                        std::size_t n, double dt_s) noexcept {
+  Result result;
+  corner_weights_.assign(n, 1.0);
+  residuals_.resize(n);
+  double scale = 1.0;
+  constexpr int kIterations = 4;
+  for (int iteration = 0; iteration < kIterations; ++iteration) {
+    double w_sum = 0.0;
+    Eigen::Vector2d p_mean = Eigen::Vector2d::Zero(), q_mean = Eigen::Vector2d::Zero();
+    for (std::size_t i = 0; i < n; ++i) {
+      w_sum += corner_weights_[i];
+      p_mean += corner_weights_[i] * previous[i];
+      q_mean += corner_weights_[i] * current[i];
+    }
+    p_mean /= w_sum;
+    q_mean /= w_sum;
+    // The similarity current = [a -b; b a] previous + t: a rotation left over from the
+    // derotation changes no distance, and does not change the scale either.
+    double spp = 0.0, dot = 0.0, cross = 0.0;
+    for (std::size_t i = 0; i < n; ++i) {
+      const Eigen::Vector2d dp = previous[i] - p_mean, dq = current[i] - q_mean;
+      spp += corner_weights_[i] * dp.squaredNorm();
+      dot += corner_weights_[i] * dp.dot(dq);
+      cross += corner_weights_[i] * (dp.x() * dq.y() - dp.y() * dq.x());
+    }
+    if (!(spp > 0.0)) return result;
+    const double a = dot / spp, b = cross / spp;
+    scale = std::hypot(a, b);
+    if (iteration + 1 == kIterations) break;
+    for (std::size_t i = 0; i < n; ++i) {
+      const Eigen::Vector2d dp = previous[i] - p_mean;
+      const Eigen::Vector2d fitted(a * dp.x() - b * dp.y(), b * dp.x() + a * dp.y());
+      residuals_[i] = (current[i] - q_mean - fitted).norm();
+    }
+    sorted_.assign(residuals_.begin(), residuals_.end());
+    const auto middle = sorted_.begin() + static_cast<std::ptrdiff_t>(n / 2);
+    std::nth_element(sorted_.begin(), middle, sorted_.end());
+    const double c = params_.robust_threshold * *middle;
+    for (std::size_t i = 0; i < n; ++i) {
+      corner_weights_[i] = residuals_[i] <= c ? 1.0 : c / residuals_[i];
+    }
+  }
+  result.divergence_radps = (1.0 - scale) / dt_s;
+  result.pairs = static_cast<std::uint32_t>(n * (n - 1) / 2);
+  result.ok = result.pairs >= params_.min_pairs;
+  return result;
 }
 
 double SizeDivergence::SlopeCorrected(const Eigen::Vector2d& motion) const noexcept {
@@ -61,6 +112,7 @@ SizeDivergence::Result SizeDivergence::Compute(const Eigen::Vector2d* previous,
   directions_.clear();
   n = std::min<std::size_t>(n, max_points_);
   if (n < 2 || !(dt_s > 0.0)) return result;
+  if (params_.fit == DivergenceFit::kRobustSimilarity) return RobustSimilarity(previous, current, n, dt_s);
   const bool directions = params_.slope_compensation > 0.0;
   const bool weighted = params_.weighting == PairWeighting::kLengthSquared &&
                         params_.statistic == FlowStatistic::kMean;

@@ -50,6 +50,9 @@ void VisionParams::Validate() const {
   RequireRange("tracking.min_eigenvalue", tracking.min_eigenvalue, 0.0, 1.0);
   RequireRange("tracking.max_forward_backward_error_px", tracking.max_forward_backward_error_px,
                0.01, 10.0);
+  RequireRange<std::uint32_t>("tracking.keyframe_interval", tracking.keyframe_interval, 1, 90);
+  RequireRange<std::uint32_t>("tracking.max_keyframes", tracking.max_keyframes, 1,
+                              kMaxKeyframes);
 
   if (flow.lateral_statistic != FlowStatistic::kMedian &&
       flow.lateral_statistic != FlowStatistic::kMean) {
@@ -77,9 +80,18 @@ void VisionParams::Validate() const {
       divergence.weighting != PairWeighting::kLengthSquared) {
     throw std::invalid_argument("divergence.weighting must be UNIFORM or LENGTH_SQUARED");
   }
+  if (divergence.fit != DivergenceFit::kPairs && divergence.fit != DivergenceFit::kRobustSimilarity) {
+    throw std::invalid_argument("divergence.fit must be PAIRS or ROBUST_SIMILARITY");
+  }
+  RequireRange("divergence.robust_threshold", divergence.robust_threshold, 1.0, 10.0);
   RequireRange<std::uint32_t>("divergence.min_pairs", divergence.min_pairs, 1, 100000);
   RequireRange("divergence.slope_compensation", divergence.slope_compensation, 0.0, 1.0);
   RequireRange("divergence.slope_full_flow_radps", divergence.slope_full_flow_radps, 0.01, 10.0);
+  if (divergence.slope_compensation > 0.0 && divergence.fit != DivergenceFit::kPairs) {
+    throw std::invalid_argument(
+        "divergence.slope_compensation needs divergence.fit PAIRS (it fits the pairs' change of "
+        "length against their direction)");
+  }
   if (divergence.slope_compensation > 0.0 && divergence.statistic != FlowStatistic::kMean) {
     throw std::invalid_argument(
         "divergence.slope_compensation needs divergence.statistic MEAN (it is a least-squares "

@@ -50,6 +50,8 @@ VisionPipeline::VisionPipeline(const VisionParams& params)
       divergence_(params.divergence, params.detection.target_corners) {
   const std::size_t most = VisionParams::kMaxCorners;
   corners_.reserve(most);
+  anchors_.reserve(most);
+  keyframes_.reserve(most);
   tracked_.reserve(most);
   inlier_.reserve(most);
 }
@@ -67,6 +69,8 @@ void VisionPipeline::Restart() noexcept {
   sequence_ = false;
   carry_over_pending_ = false;
   corners_.clear();
+  anchors_.clear();
+  keyframes_.clear();
   last_valid_ = false;
 }
 
@@ -81,9 +85,34 @@ void VisionPipeline::Finish(FlowStatus status) noexcept {
 void VisionPipeline::TopUpCorners(const cv::Mat& image) noexcept {
   const CornerDetector::Result detection = detector_.TopUp(image, &corners_);
   if (!detection.ok) ++internal_errors_;
+  // New corners are anchored where they were found (the current frame, a keyframe).
+  if (corners_.size() > anchors_.size()) {
+    const std::uint8_t id = tracker_.HoldCurrent();
+    anchors_.insert(anchors_.end(), corners_.begin() + static_cast<std::ptrdiff_t>(anchors_.size()),
+                    corners_.end());
+    keyframes_.resize(corners_.size(), id);
+  }
   if (!detection.ran) return;
   result_.detected = true;
   result_.fast_count = detection.fast_count;
+}
+
+void VisionPipeline::MakeKeyframe(const cv::Mat& image) noexcept {
+  frames_since_keyframe_ = 0;
+  tracker_.ReleaseUnused(keyframes_);
+  const std::uint8_t id = tracker_.HoldCurrent();
+  // Over the limit: the oldest keyframe's corners are anchored anew where they are now.
+  for (int oldest = tracker_.KeyframeToRelease(); oldest >= 0;
+       oldest = tracker_.KeyframeToRelease()) {
+    for (std::size_t i = 0; i < corners_.size(); ++i) {
+      if (keyframes_[i] != oldest) continue;
+      anchors_[i] = corners_[i];
+      keyframes_[i] = id;
+    }
+    tracker_.ReleaseUnused(keyframes_);
+  }
+  TopUpCorners(image);
+  tracker_.ReleaseUnused(keyframes_);
 }
 
 void VisionPipeline::PredictPositions(const CameraIntrinsics& k,
@@ -221,7 +250,9 @@ const FlowFrameResult& VisionPipeline::Measure(const GrayImageView& image, std::
   if (!sequence_) {
     sequence_ = true;
     corners_.clear();
-    TopUpCorners(frame);
+    anchors_.clear();
+    keyframes_.clear();
+    MakeKeyframe(frame);
     Finish(start_status);
     return result_;
   }
@@ -230,12 +261,14 @@ const FlowFrameResult& VisionPipeline::Measure(const GrayImageView& image, std::
   result_.corners_found = static_cast<std::uint32_t>(corners_.size());
   if (corners_.size() < params_.flow.min_inliers) {
     corners_.clear();
-    TopUpCorners(frame);
+    anchors_.clear();
+    keyframes_.clear();
+    MakeKeyframe(frame);
     Finish(FlowStatus::kLowTexture);
     return result_;
   }
   PredictPositions(intrinsics, motion);
-  const FeatureTracker::Result tracking = tracker_.Track(corners_, &tracked_, &inlier_);
+  const FeatureTracker::Result tracking = tracker_.Track(anchors_, keyframes_, &tracked_, &inlier_);
   if (!tracking.ok) ++internal_errors_;
   result_.corners_tracked = tracking.tracked;
   result_.inliers = tracking.inliers;
@@ -255,8 +288,9 @@ const FlowFrameResult& VisionPipeline::Measure(const GrayImageView& image, std::
 void VisionPipeline::PrepareNextFrame() noexcept {
   if (!carry_over_pending_) return;
   carry_over_pending_ = false;
-  // 6. The inliers carry over, away from the border; top up if they thinned out. The frame is
-  // the tracker's own copy (the pyramid's level 0), not the caller's memory.
+  // 6. The inliers carry over, away from the border, with their keyframes; on a keyframe the
+  // corners are topped up. The frame is the tracker's own copy (the pyramid's level 0), not the
+  // caller's memory.
   const cv::Mat& frame = tracker_.current_image();
   const float border = static_cast<float>(params_.detection.border_px);
   const float right = static_cast<float>(frame.cols) - border;
@@ -265,10 +299,21 @@ void VisionPipeline::PrepareNextFrame() noexcept {
   for (std::size_t i = 0; i < corners_.size(); ++i) {
     const cv::Point2f& p = tracked_[i];
     if (!inlier_[i] || p.x < border || p.y < border || p.x >= right || p.y >= bottom) continue;
-    corners_[kept++] = p;
+    corners_[kept] = p;
+    anchors_[kept] = anchors_[i];
+    keyframes_[kept] = keyframes_[i];
+    ++kept;
   }
   corners_.resize(kept);
-  TopUpCorners(frame);
+  anchors_.resize(kept);
+  keyframes_.resize(kept);
+  const double thin = params_.detection.redetect_fraction * params_.detection.target_corners;
+  if (++frames_since_keyframe_ >= params_.tracking.keyframe_interval ||
+      static_cast<double>(kept) < thin) {
+    MakeKeyframe(frame);
+  } else {
+    tracker_.ReleaseUnused(keyframes_);
+  }
   result_.fast_threshold = detector_.threshold();
 }
 

@@ -33,6 +33,13 @@ Frames Approach(int n, double h0_m, double h1_m, double noise, std::uint32_t see
   return f;
 }
 
+// The paper's estimator over pairs (not the default robust fit).
+VisionParams::Divergence Pairs() {
+  VisionParams::Divergence params;
+  params.fit = DivergenceFit::kPairs;
+  return params;
+}
+
 SizeDivergence::Result Compute(const VisionParams::Divergence& params, const Frames& f,
                                std::uint64_t frame_index = 0) {
   SizeDivergence divergence(params, static_cast<std::uint32_t>(f.previous.size()));
@@ -45,7 +52,7 @@ TEST(SizeDivergence, GivesVzOverHeightWhileApproaching) {
   const double h0 = 2.0, vz = -0.4, h1 = h0 + vz * kDt;
   const Frames f = Approach(50, h0, h1, 0.0, 1);
   // WHEN all pairs are used
-  const SizeDivergence::Result r = Compute(VisionParams::Divergence(), f);
+  const SizeDivergence::Result r = Compute(Pairs(), f);
   // THEN theta_z = v_z / h at the newer frame, negative (approaching), from all 1225 pairs
   // less those closer than the minimum distance
   ASSERT_TRUE(r.ok);
@@ -56,10 +63,10 @@ TEST(SizeDivergence, GivesVzOverHeightWhileApproaching) {
 }
 
 TEST(SizeDivergence, IsPositiveWhileClimbingAndZeroInHover) {
-  EXPECT_NEAR(Compute(VisionParams::Divergence(), Approach(30, 1.0, 1.0 + 0.3 * kDt, 0.0, 2))
+  EXPECT_NEAR(Compute(Pairs(), Approach(30, 1.0, 1.0 + 0.3 * kDt, 0.0, 2))
                   .divergence_radps,
               0.3 / (1.0 + 0.3 * kDt), 1e-9);
-  EXPECT_NEAR(Compute(VisionParams::Divergence(), Approach(30, 1.0, 1.0, 0.0, 3)).divergence_radps,
+  EXPECT_NEAR(Compute(Pairs(), Approach(30, 1.0, 1.0, 0.0, 3)).divergence_radps,
               0.0, 1e-12);
 }
 
@@ -72,15 +79,15 @@ TEST(SizeDivergence, IgnoresPureTranslationAndRotationAboutTheOpticalAxis) {
     f.current[i] = Eigen::Vector2d(std::cos(angle) * p.x() - std::sin(angle) * p.y() + 0.03,
                                    std::sin(angle) * p.x() + std::cos(angle) * p.y() - 0.02);
   }
-  EXPECT_NEAR(Compute(VisionParams::Divergence(), f).divergence_radps, 0.0, 1e-12);
+  EXPECT_NEAR(Compute(Pairs(), f).divergence_radps, 0.0, 1e-12);
 }
 
 TEST(SizeDivergence, ADeterministicSampleAgreesWithAllPairs) {
   // GIVEN noisy corners (0.05 px at f = 307 px) and a 100-pair sample, as Paparazzi does
   const Frames f = Approach(80, 2.0, 2.0 - 0.6 * kDt, 0.05 / 307.0, 5);
-  VisionParams::Divergence sampled;
+  VisionParams::Divergence sampled = Pairs();
   sampled.max_pairs = 400;
-  const SizeDivergence::Result all = Compute(VisionParams::Divergence(), f);
+  const SizeDivergence::Result all = Compute(Pairs(), f);
   const SizeDivergence::Result a = Compute(sampled, f, 17);
   const SizeDivergence::Result b = Compute(sampled, f, 17);
   const SizeDivergence::Result c = Compute(sampled, f, 18);
@@ -98,25 +105,50 @@ TEST(SizeDivergence, MedianResistsABadTrack) {
   // GIVEN one corner tracked 30 px off
   Frames f = Approach(30, 2.0, 2.0 - 0.4 * kDt, 0.0, 6);
   f.current[7] += Eigen::Vector2d(0.1, 0.0);
-  VisionParams::Divergence median;
+  VisionParams::Divergence median = Pairs();
   median.statistic = FlowStatistic::kMedian;
   const double truth = -0.4 / (2.0 - 0.4 * kDt);
   // THEN the mean is thrown off by it, the median barely
-  EXPECT_GT(std::abs(Compute(VisionParams::Divergence(), f).divergence_radps - truth), 0.1);
+  EXPECT_GT(std::abs(Compute(Pairs(), f).divergence_radps - truth), 0.1);
   EXPECT_NEAR(Compute(median, f).divergence_radps, truth, 0.01);
+}
+
+TEST(SizeDivergence, TheRobustFitResistsABadTrackAndAgreesWithThePairsOnGoodOnes) {
+  // GIVEN 30 corners approaching at theta_z = -0.2 with 0.03 px of noise, and a shift and a
+  // rotation of 0.01 rad about the optical axis on top
+  const double truth = -0.4 / (2.0 - 0.4 * kDt);
+  Frames f = Approach(30, 2.0, 2.0 - 0.4 * kDt, 0.03 / 307.0, 6);
+  for (Eigen::Vector2d& q : f.current) {
+    q = Eigen::Vector2d(std::cos(0.01) * q.x() - std::sin(0.01) * q.y() + 0.01,
+                        std::sin(0.01) * q.x() + std::cos(0.01) * q.y() - 0.02);
+  }
+  // WHEN all tracks are good THEN the fit (the default) agrees with the weighted pairs
+  const SizeDivergence::Result good = Compute(VisionParams::Divergence(), f);
+  ASSERT_TRUE(good.ok);
+  EXPECT_NEAR(good.divergence_radps, Compute(Pairs(), f).divergence_radps, 0.01);
+  EXPECT_NEAR(good.divergence_radps, truth, 0.02);
+  // WHEN one corner is tracked 3 px off THEN the pairs' mean moves by more than 0.05 1/s and
+  // the robust fit by less than a tenth of that
+  f.current[7] += Eigen::Vector2d(3.0 / 307.0, 0.0);
+  const double pairs_error = Compute(Pairs(), f).divergence_radps - truth;
+  const double fit_error = Compute(VisionParams::Divergence(), f).divergence_radps - truth;
+  std::printf("[ figures ] one corner 3 px off: pairs' error %+.4f, robust fit's %+.4f 1/s\n",
+              pairs_error, fit_error);
+  EXPECT_GT(std::abs(pairs_error), 0.05);
+  EXPECT_LT(std::abs(fit_error - (good.divergence_radps - truth)), 0.005);
 }
 
 TEST(SizeDivergence, WeightingByLengthLowersTheErrorOfSubPixelNoise) {
   // GIVEN 25 corners approaching at theta_z = -0.2 with 0.03 px of position noise (f = 307 px),
   // over 400 frames
   const double truth = -0.2 / (1.5 - 0.2 * kDt);
-  VisionParams::Divergence uniform;
+  VisionParams::Divergence uniform = Pairs();
   uniform.weighting = PairWeighting::kUniform;
   double uniform2 = 0.0, weighted2 = 0.0;
   for (std::uint32_t seed = 1; seed <= 400; ++seed) {
     const Frames f = Approach(25, 1.5, 1.5 - 0.2 * kDt, 0.03 / 307.0, 100 + seed);
     const double u = Compute(uniform, f).divergence_radps - truth;
-    const double w = Compute(VisionParams::Divergence(), f).divergence_radps - truth;
+    const double w = Compute(Pairs(), f).divergence_radps - truth;
     uniform2 += u * u;
     weighted2 += w * w;
   }
@@ -168,7 +200,7 @@ PlaneFrames OverPlane(int n, const Eigen::Vector3d& normal, double d_m,
 }
 
 VisionParams::Divergence Compensated() {
-  VisionParams::Divergence params;
+  VisionParams::Divergence params = Pairs();
   params.slope_compensation = 1.0;
   return params;
 }
@@ -182,7 +214,7 @@ TEST(SizeDivergence, OverASlopeItSeesTheSlopeBackwardsUnlessCompensated) {
                                   Eigen::Vector3d(0.0, 0.8, 0.1), 11);
   ASSERT_NEAR(p.true_divergence_radps, -0.34, 0.01);
   // WHEN the divergence is measured plain and with the slope correction
-  const SizeDivergence::Result plain = Compute(VisionParams::Divergence(), p.frames);
+  const SizeDivergence::Result plain = Compute(Pairs(), p.frames);
   const SizeDivergence::Result corrected = Compute(Compensated(), p.frames);
   // THEN the plain size divergence reads -(0.1 - 0.24 / 2) = +0.02: the rise as moving away
   ASSERT_TRUE(plain.ok);
@@ -210,7 +242,7 @@ TEST(SizeDivergence, TheCorrectionHoldsForAnySlopeDirectionAndLeavesFlatGroundAl
   const PlaneFrames flat = OverPlane(25, Eigen::Vector3d(0.0, 0.0, 1.0), 1.0,
                                      Eigen::Vector3d(0.3, 0.8, 0.1), 13);
   EXPECT_NEAR(Compute(Compensated(), flat.frames).divergence_radps,
-              Compute(VisionParams::Divergence(), flat.frames).divergence_radps, 1e-3);
+              Compute(Pairs(), flat.frames).divergence_radps, 1e-3);
 }
 
 TEST(SizeDivergence, TheCorrectionFadesOutWithTheLateralFlow) {
@@ -221,7 +253,7 @@ TEST(SizeDivergence, TheCorrectionFadesOutWithTheLateralFlow) {
   const PlaneFrames p = OverPlane(25, Eigen::Vector3d(0.0, slope, 1.0),
                                   1.0 / std::sqrt(1.0 + slope * slope),
                                   Eigen::Vector3d(0.0, 0.8, 0.1), 14);
-  const double plain = Compute(VisionParams::Divergence(), p.frames).divergence_radps;
+  const double plain = Compute(Pairs(), p.frames).divergence_radps;
   const SizeDivergence::Result r = Compute(params, p.frames);
   // THEN a quarter of the correction is applied
   EXPECT_NEAR(r.compensation, 0.25, 0.02);
@@ -235,9 +267,11 @@ TEST(SizeDivergence, TheCorrectionFadesOutWithTheLateralFlow) {
   EXPECT_NEAR(hover.divergence_radps, 0.0, 1e-12);
 }
 
-TEST(SizeDivergence, SlopeCompensationNeedsTheMean) {
+TEST(SizeDivergence, SlopeCompensationNeedsTheMeanOverPairs) {
   VisionParams params;
   params.divergence.slope_compensation = 1.0;
+  EXPECT_THROW(params.Validate(), std::invalid_argument);  // the default robust fit
+  params.divergence.fit = DivergenceFit::kPairs;
   params.divergence.statistic = FlowStatistic::kMedian;
   EXPECT_THROW(params.Validate(), std::invalid_argument);
   params.divergence.statistic = FlowStatistic::kMean;

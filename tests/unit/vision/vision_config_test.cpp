@@ -46,14 +46,16 @@ TEST(VisionConfig, TheShippedFileSetsEverySettingToItsDefault) {
   EXPECT_TRUE(ToParams(file.message) == VisionParams());
 }
 
-TEST(VisionConfig, TheTerrainFileDiffersFromTheDefaultsByTheSlopeCorrectionOnly) {
+TEST(VisionConfig, TheTerrainFileDiffersFromTheDefaultsByTheSlopeCorrectionOverPairsOnly) {
   const auto file = runtime::LoadConfigFile<VisionConfig>(flowindi::testing::SourceDir() +
                                                           "/deploy/config/vision_terrain.pbtxt");
   ExpectEveryFieldSet(file.message);
   VisionParams params = ToParams(file.message);
   EXPECT_DOUBLE_EQ(params.divergence.slope_compensation, 1.0);
   EXPECT_NO_THROW(params.Validate());
+  EXPECT_EQ(params.divergence.fit, DivergenceFit::kPairs);
   params.divergence.slope_compensation = 0.0;
+  params.divergence.fit = VisionParams().divergence.fit;
   EXPECT_TRUE(params == VisionParams());
 }
 

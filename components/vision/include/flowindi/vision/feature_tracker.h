@@ -7,7 +7,16 @@
 //
 // Each frame's pyramid (with its Scharr derivatives) is built once, when the frame arrives, into
 // buffers that are reused: it serves as the target of the forward pass, the source of the
-// backward pass, and the source of the next frame's forward pass.
+// backward pass, and the source of later frames' forward passes while it is held as a keyframe.
+//
+// Keyframes (issue 20): a corner may be tracked from the frame where it was anchored rather than
+// from the previous frame. Lucas-Kanade's sub-pixel error depends on where the corner falls
+// between pixels; tracked frame to frame, that error enters every frame's displacement anew and
+// its mean shows as a bias of the flow (about 1.5 % over grass at 0.7 px a frame) and, corners
+// at mixed offsets, as an oscillation of the divergence. Tracked from one keyframe, the
+// positions carry that error but the displacements between frames telescope: their sum over
+// the keyframe's life is off by one position error, not by one per frame. Up to max_keyframes
+// frames are held at a time.
 #pragma once
 
 #include <cstdint>
@@ -37,10 +46,7 @@ class FeatureTracker {
   // previous "current" pyramid becomes the previous one. False if OpenCV failed.
   bool AddFrame(const cv::Mat& image) noexcept;
   // Forgets the previous frame (the next AddFrame starts a new sequence).
-  void Restart() noexcept {
-    have_current_ = false;
-    have_previous_ = false;
-  }
+  void Restart() noexcept;
   bool has_previous() const noexcept { return have_previous_; }
 
   struct Result {
@@ -54,6 +60,22 @@ class FeatureTracker {
   // use. All three vectors must have capacity for VisionParams::kMaxCorners.
   Result Track(const std::vector<cv::Point2f>& from, std::vector<cv::Point2f>* to,
                std::vector<std::uint8_t>* inlier) noexcept;
+  // The same with each corner from its own keyframe: anchors[i] is where corner i is in the
+  // frame keyframes[i] (an id from HoldCurrent()). A corner whose keyframe is not held is
+  // no inlier.
+  Result Track(const std::vector<cv::Point2f>& anchors, const std::vector<std::uint8_t>& keyframes,
+               std::vector<cv::Point2f>* to, std::vector<std::uint8_t>* inlier) noexcept;
+
+  // Holds the current frame as a keyframe and gives its id; at most max_keyframes are held
+  // (the caller releases one first: ReleaseUnused()).
+  std::uint8_t HoldCurrent() noexcept;
+  // Releases the held keyframes that no entry of `keyframes` names.
+  void ReleaseUnused(const std::vector<std::uint8_t>& keyframes) noexcept;
+  // Frames added since keyframe `id` was the current frame (0: it is the current frame).
+  std::uint64_t Age(std::uint8_t id) const noexcept { return frames_ - frame_of_[id]; }
+  // While more than max_keyframes are held: the oldest held one other than the current frame
+  // (its corners are to be anchored anew, then it is released); else -1.
+  int KeyframeToRelease() const noexcept;
 
   // The level-0 image of the current frame, without the pyramid border.
   const cv::Mat& current_image() const noexcept { return current_image_; }
@@ -63,11 +85,23 @@ class FeatureTracker {
   cv::Size window_;
   cv::Ptr<cv::SparsePyrLKOpticalFlow> lk_;
   cv::Ptr<cv::SparsePyrLKOpticalFlow> lk_back_;  // full resolution only
-  std::vector<cv::Mat> pyramids_[2];
-  int current_ = 0;
+  Result TrackGroup(std::size_t source, const std::vector<cv::Point2f>& from,
+                    std::vector<cv::Point2f>* to, std::vector<std::uint8_t>* inlier) noexcept;
+
+  // The current frame, the previous one and max_keyframes held keyframes.
+  std::vector<std::vector<cv::Mat>> pyramids_;
+  std::vector<std::uint8_t> held_;       // per pyramid: a keyframe
+  std::vector<std::uint64_t> frame_of_;  // per pyramid: the frame number it holds
+  std::uint64_t frames_ = 0;             // frames added
+  std::size_t current_ = 0;
+  std::size_t previous_ = 0;
   bool have_current_ = false;
   bool have_previous_ = false;
   cv::Mat current_image_;
+  // Scratch of the keyframe groups.
+  std::vector<std::uint32_t> group_index_;
+  std::vector<cv::Point2f> group_from_, group_to_;
+  std::vector<std::uint8_t> group_inlier_;
   std::vector<cv::Point2f> back_;
   std::vector<std::uint8_t> status_forward_;
   std::vector<std::uint8_t> status_backward_;

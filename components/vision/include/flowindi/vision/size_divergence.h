@@ -14,6 +14,15 @@
 // corner to corner (they follow each corner's sub-pixel position and texture), and the
 // weighting takes a fifth to a sixth off the divergence's error (issue 20).
 //
+// fit ROBUST_SIMILARITY (the default) takes theta_z dt = 1 - s from the similarity (scale s, a
+// rotation, a shift) that maps the earlier frame's corners onto the later ones' in the least-
+// squares sense: the same estimate as the length-squared mean over pairs when every track is
+// good, at O(n) rather than O(n^2) (a quarter of the whole frame's time at 100 corners). It is
+// refitted three times with Huber weights, corners whose residual exceeds robust_threshold times
+// the median residual weighted down in proportion, so that a corner tracked wrong (a repeated
+// texture, an edge) moves the frame's divergence little; under lateral motion over brick that
+// takes 5 % off the divergence's error (issue 20).
+//
 // Over a sloped surface, with lateral motion. For a plane n . P = d in camera coordinates and
 // a camera velocity T, the flow's gradient at the image centre is
 //   A = (T_z n_z / d) I - (1/d) T_xy n_xy^T,
@@ -60,12 +69,16 @@ class SizeDivergence {
   // theta_z dt corrected for the slope (the fit above), or NaN if the pairs' directions do
   // not span enough to fit it.
   double SlopeCorrected(const Eigen::Vector2d& motion) const noexcept;
+  // fit kRobustSimilarity (above).
+  Result RobustSimilarity(const Eigen::Vector2d* previous, const Eigen::Vector2d* current,
+                          std::size_t n, double dt_s) noexcept;
 
   VisionParams::Divergence params_;
   std::uint32_t max_points_;
   std::vector<double> ratios_;
   std::vector<double> weights_;  // kappa^2 of each pair, earlier frame (LENGTH_SQUARED)
   std::vector<Eigen::Vector2d> directions_;  // unit direction of each pair, earlier frame
+  std::vector<double> corner_weights_, residuals_, sorted_;  // per corner (kRobustSimilarity)
 };
 
 }  // namespace flowindi::vision

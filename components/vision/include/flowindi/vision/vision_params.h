@@ -14,6 +14,11 @@ enum class PairWeighting : std::uint8_t {
   kUniform = 0,        // the paper's plain mean over pairs
   kLengthSquared = 1,  // each pair by its squared length in the earlier frame
 };
+// How theta_z is taken from the tracked corners (size_divergence.h).
+enum class DivergenceFit : std::uint8_t {
+  kPairs = 0,              // the paper's mean (or median) over pairs of corners
+  kRobustSimilarity = 1,   // least-squares scale of the corners' displacements, Huber-weighted
+};
 enum class RotationSource : std::uint8_t { kGyro = 0, kAttitude = 1 };
 // The orientation the flow is expressed in after derotation.
 enum class DerotationFrame : std::uint8_t {
@@ -47,6 +52,16 @@ struct VisionParams {
     double min_eigenvalue = 1e-4;                // [-] OpenCV's minEigThreshold (per window pixel)
     double max_forward_backward_error_px = 0.5;  // [px] forward-backward consistency
     bool predict_motion = true;                  // start LK from the IMU rotation + previous flow
+    // Keyframes (feature_tracker.h): every keyframe_interval-th frame (or sooner, when the
+    // corners thin out below detection.redetect_fraction) becomes a keyframe; the corners are
+    // topped up there and tracked from the keyframe they were found or last anchored in. When
+    // more than max_keyframes are held, the oldest one's corners are anchored anew in the
+    // newest. 1 and 1: every frame a keyframe, tracking frame to frame. The default tops up
+    // every frame and tracks each corner from a keyframe up to 4 frames old: the grass bias
+    // of issue 20 falls from 1.45 % to 0.8 % (longer intervals take it lower, but top up less
+    // often and the 25-corner divergence grows noisier).
+    std::uint32_t keyframe_interval = 1;  // [frames]
+    std::uint32_t max_keyframes = 4;      // [-]
     bool operator==(const Tracking&) const = default;
   } tracking;
   struct Flow {
@@ -71,6 +86,11 @@ struct VisionParams {
     // ratio by about e / kappa: weighting by kappa^2 is the least-squares scale of the
     // corners' displacements, which short pairs no longer swamp.
     PairWeighting weighting = PairWeighting::kLengthSquared;
+    // kRobustSimilarity (the default): one corner tracked wrong no longer moves the whole
+    // frame's divergence, and it costs O(corners), not O(corners^2). kPairs for the paper's
+    // estimator, and for slope_compensation.
+    DivergenceFit fit = DivergenceFit::kRobustSimilarity;
+    double robust_threshold = 2.0;  // [-] Huber's threshold, times the median residual
     std::uint32_t min_pairs = 10;                    // [-] fewer: invalid (divergence)
     std::uint64_t sample_seed = 1;                   // [-] seed of the pair sample
     // [-] in [0, 1]: 0 the paper's size divergence; 1 corrected for a sloped surface under
@@ -94,6 +114,7 @@ struct VisionParams {
   static constexpr int kMaxWidth = 640;
   static constexpr int kMaxHeight = 480;
   static constexpr std::uint32_t kMaxCorners = 500;
+  static constexpr std::uint32_t kMaxKeyframes = 8;
 
   // Throws std::invalid_argument naming the field and the accepted range.
   void Validate() const;

@@ -104,6 +104,7 @@ class VisionPipeline {
  private:
   void Finish(FlowStatus status) noexcept;
   void TopUpCorners(const cv::Mat& image) noexcept;
+  void MakeKeyframe(const cv::Mat& image) noexcept;
   void PredictPositions(const CameraIntrinsics& k, const FrameMotion& motion) noexcept;
   void ComputeFlow(const CameraIntrinsics& k, const FrameMotion& motion) noexcept;
 
@@ -124,6 +125,9 @@ class VisionPipeline {
   Eigen::Vector3d last_flow_radps_ = Eigen::Vector3d::Zero();
 
   std::vector<cv::Point2f> corners_;  // in the previous frame
+  std::vector<cv::Point2f> anchors_;     // the same corners in their keyframes
+  std::vector<std::uint8_t> keyframes_;  // tracker_'s keyframe id of each corner
+  std::uint32_t frames_since_keyframe_ = 0;
   std::vector<cv::Point2f> tracked_;  // the same corners in the current frame
   std::vector<std::uint8_t> inlier_;
   std::vector<Eigen::Vector2d> previous_n_;  // inliers, normalised and derotated
