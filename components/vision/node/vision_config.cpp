@@ -34,6 +34,7 @@ VisionParams ToParams(const flowindi::config::VisionConfig& config) {
   p.tracking.predict_motion = t.predict_motion();
   p.tracking.keyframe_interval = t.keyframe_interval();
   p.tracking.max_keyframes = t.max_keyframes();
+  p.tracking.keyframe_max_scale_change = t.keyframe_max_scale_change();
   p.flow.lateral_statistic = Statistic(config.flow().lateral_statistic());
   p.flow.min_inliers = config.flow().min_inliers();
   const auto& r = config.derotation();

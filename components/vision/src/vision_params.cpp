@@ -51,6 +51,7 @@ void VisionParams::Validate() const {
   RequireRange("tracking.max_forward_backward_error_px", tracking.max_forward_backward_error_px,
                0.01, 10.0);
   RequireRange<std::uint32_t>("tracking.keyframe_interval", tracking.keyframe_interval, 1, 90);
+  RequireRange("tracking.keyframe_max_scale_change", tracking.keyframe_max_scale_change, 0.0, 0.1);
   RequireRange<std::uint32_t>("tracking.max_keyframes", tracking.max_keyframes, 1,
                               kMaxKeyframes);
 

@@ -101,6 +101,18 @@ void VisionPipeline::MakeKeyframe(const cv::Mat& image) noexcept {
   frames_since_keyframe_ = 0;
   tracker_.ReleaseUnused(keyframes_);
   const std::uint8_t id = tracker_.HoldCurrent();
+  // Anchored anew where the scale has changed too much since the keyframe, as the last
+  // divergence has it.
+  const double scale_rate = last_valid_ ? std::abs(last_flow_radps_(2)) * result_.dt_s : 0.0;
+  if (scale_rate > 0.0) {
+    const double oldest = params_.tracking.keyframe_max_scale_change / scale_rate;
+    for (std::size_t i = 0; i < corners_.size(); ++i) {
+      // its age when the next frame is tracked from it
+      if (static_cast<double>(tracker_.Age(keyframes_[i]) + 1) <= oldest) continue;
+      anchors_[i] = corners_[i];
+      keyframes_[i] = id;
+    }
+  }
   // Over the limit: the oldest keyframe's corners are anchored anew where they are now.
   for (int oldest = tracker_.KeyframeToRelease(); oldest >= 0;
        oldest = tracker_.KeyframeToRelease()) {

@@ -16,9 +16,10 @@
 // kShortfalls: the 25-corner divergence over grass at 0.3 m/s and under the moving surface
 // (procedural and gravel), and the 100-corner divergence over brick at 2 m. What was done about
 // them (issue 20): corners tracked from keyframes (feature_tracker.h) took the lateral bias over
-// grass at 0.3 m/s from 1.45 % to 0.7-0.8 % (within the bound at both counts), and the robust
-// similarity fit (size_divergence.h) the brick and moving-surface divergences down by 2-5 %;
-// the keyframes cost the grass divergence at 25 corners 5 %.
+// grass at 0.3 m/s from 1.45 % to 0.75-0.8 % (within the bound at both counts); the robust
+// similarity fit (size_divergence.h) takes the brick divergence at 100 corners from 0.0065 to
+// 0.0061. The keyframes cost the 25-corner divergence over grass at 0.3 m/s (0.0087 before,
+// 0.0097 now) and under the moving surface over gravel (0.0087, 0.0091).
 // The gyro is given no bias here: a gyro bias passes through the derotation into the lateral
 // flow one for one, and these tests measure the vision. Figures are printed as "[ figures ]"
 // lines.
@@ -59,10 +60,10 @@ struct Shortfall {
   double bias_share;            // 0: the issue's bound
 };
 const Shortfall kShortfalls[] = {
-    {"sideways_0.3mps_at_1.5m", "grass", 25, 0.0100, 0.0},         // reaches 0.0091
-    {"sideways_1mps_at_2m", "brick", 100, 0.0068, 0.0},            // reaches 0.0062
-    {"hover_over_moving_surface", "procedural", 25, 0.0090, 0.0},  // reaches 0.0082
-    {"hover_over_moving_surface", "gravel", 25, 0.0094, 0.0},      // reaches 0.0085
+    {"sideways_0.3mps_at_1.5m", "grass", 25, 0.0107, 0.0},         // reaches 0.0097
+    {"sideways_1mps_at_2m", "brick", 100, 0.0068, 0.0},            // reaches 0.0061
+    {"hover_over_moving_surface", "procedural", 25, 0.0093, 0.0},  // reaches 0.0084
+    {"hover_over_moving_surface", "gravel", 25, 0.0100, 0.0},      // reaches 0.0091
 };
 
 const Shortfall* FindShortfall(const std::string& motion, const std::string& texture,

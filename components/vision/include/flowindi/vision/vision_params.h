@@ -62,6 +62,10 @@ struct VisionParams {
     // often and the 25-corner divergence grows noisier).
     std::uint32_t keyframe_interval = 1;  // [frames]
     std::uint32_t max_keyframes = 4;      // [-]
+    // [-] a corner is anchored anew once the scale change since its keyframe, from the last
+    // divergence, would exceed this: in a steep descent the keyframe's window no longer
+    // matches the frame (-0.3 1/s: 0.33 % a frame), and the divergence grows noisier.
+    double keyframe_max_scale_change = 0.005;
     bool operator==(const Tracking&) const = default;
   } tracking;
   struct Flow {
