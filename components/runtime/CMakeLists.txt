@@ -19,7 +19,9 @@ target_compile_definitions(flowindi_config PRIVATE FLOWINDI_VERSION="${PROJECT_V
 flowindi_add_library(flowindi_runtime
   SOURCES
     src/clock.cpp
+    src/component.cpp
     src/launch.cpp
+    src/local_bus.cpp
     src/node.cpp
     src/node_app.cpp
     src/participant.cpp

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <chrono>
 
+#include "flowindi/runtime/component.h"
 #include "flowindi_msgs/msg/ClockPubSubTypes.h"
 #include "flowindi_msgs/msg/HealthPubSubTypes.h"
 
@@ -17,7 +18,7 @@ void CopyString(std::array<char, N>* out, std::string_view text) {
 
 }  // namespace
 
-Node::Node(std::string name, const flowindi::config::NodeOptions& options)
+Node::Node(std::string name, const flowindi::config::NodeOptions& options, ProcessBus* bus)
     : name_(std::move(name)),
       options_(options),
       logger_(name_),
@@ -31,7 +32,12 @@ Node::Node(std::string name, const flowindi::config::NodeOptions& options)
     clock_ = std::make_unique<MonotonicClock>();
   }
   started_monotonic_ns_ = MonotonicClock().NowNs();
-  participant_ = std::make_unique<Participant>(name_, options_);
+  if (bus != nullptr) {
+    participant_ = bus->ParticipantFor(options_, name_);
+    local_ = &bus->local();
+  } else {
+    participant_ = std::make_shared<Participant>(name_, options_);
+  }
   health_pub_ = Advertise<flowindi_msgs::msg::HealthPubSubType>(topic::kHealth);
   if (sim_clock_ != nullptr) {
     clock_sub_ = Subscribe<flowindi_msgs::msg::ClockPubSubType>(

@@ -14,6 +14,8 @@ flowindi_add_test(runtime_process_test LABEL runtime SOURCES process_test.cpp
   DEPS flowindi_runtime flowindi_test_support)
 flowindi_add_test(runtime_node_test LABEL runtime SOURCES node_test.cpp
   DEPS flowindi_runtime flowindi_test_support)
+flowindi_add_test(runtime_composition_test LABEL runtime SOURCES composition_test.cpp
+  DEPS flowindi_runtime flowindi_test_support)
 flowindi_add_test(runtime_cli_test LABEL runtime SOURCES cli_test.cpp
   DEPS flowindi_runtime flowindi_test_support)
 # The CLI test runs every binary of the project; build them first.

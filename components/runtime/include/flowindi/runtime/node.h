@@ -35,6 +35,8 @@ class HealthPubSubType;
 
 namespace flowindi::runtime {
 
+class ProcessBus;
+
 enum class HealthState : std::uint8_t {
   kStarting = 0,
   kOk = 1,
@@ -46,8 +48,11 @@ enum class HealthState : std::uint8_t {
 class Node {
  public:
   // Creates the participant from options.profile(); throws ConfigError for a missing profile
-  // and std::runtime_error if DDS refuses it. Starts the health publication.
-  Node(std::string name, const flowindi::config::NodeOptions& options);
+  // and std::runtime_error if DDS refuses it. Starts the health publication. With a bus (a
+  // component in a composed process, component.h) the node shares the process's participant,
+  // and its endpoints pass samples to the process's other nodes directly (local_bus.h).
+  Node(std::string name, const flowindi::config::NodeOptions& options,
+       ProcessBus* bus = nullptr);
   ~Node();
   Node(const Node&) = delete;
   Node& operator=(const Node&) = delete;
@@ -56,7 +61,8 @@ class Node {
   std::unique_ptr<Publisher<PubSubType>> Advertise(std::string_view topic_name,
                                                    const QosOverrides& overrides = {}) {
     return std::make_unique<Publisher<PubSubType>>(participant_.get(), DdsTopic(topic_name),
-                                                   QosFor(topic_name, overrides), &counters_);
+                                                   QosFor(topic_name, overrides), &counters_,
+                                                   local_);
   }
 
   template <class PubSubType>
@@ -65,7 +71,7 @@ class Node {
       const QosOverrides& overrides = {}) {
     return std::make_unique<Subscription<PubSubType>>(participant_.get(), DdsTopic(topic_name),
                                                       QosFor(topic_name, overrides), &counters_,
-                                                      std::move(on_sample));
+                                                      std::move(on_sample), local_);
   }
 
   // "rt/<vehicle>/<name>"; throws std::invalid_argument for a name not in topics.h.
@@ -106,7 +112,8 @@ class Node {
   std::unique_ptr<Clock> clock_;
   SimulationClock* sim_clock_ = nullptr;  // owned by clock_ when use_sim_time
   TrafficCounters counters_;
-  std::unique_ptr<Participant> participant_;
+  std::shared_ptr<Participant> participant_;  // the process's, in a composed process
+  LocalBus* local_ = nullptr;                 // the process's, in a composed process
   std::unique_ptr<Publisher<flowindi_msgs::msg::HealthPubSubType>> health_pub_;
   std::unique_ptr<Subscription<flowindi_msgs::msg::ClockPubSubType>> clock_sub_;
   TimeBaseMonitor time_base_;
@@ -136,12 +143,12 @@ struct NodeConfig {
 
 // Reads --config (if given) into Config, which must have a `node` field of NodeOptions, checks
 // the node options with their file positions, and applies the command-line overrides.
+// The file is `config_path` (empty: defaults), e.g. one of a container's --component files.
 template <class Config>
-NodeConfig<Config> LoadNodeConfig(const NodeApp& app, std::string_view component) {
+NodeConfig<Config> LoadNodeConfig(const NodeApp& app, const std::string& config_path,
+                                  std::string_view component) {
   NodeConfig<Config> out;
-  if (!app.config_path().empty()) {
-    LoadTextConfig(app.config_path(), &out.config, &out.locations);
-  }
+  if (!config_path.empty()) LoadTextConfig(config_path, &out.config, &out.locations);
   try {
     ValidateNodeOptions(out.config.node());
   } catch (const std::invalid_argument& error) {
@@ -149,6 +156,10 @@ NodeConfig<Config> LoadNodeConfig(const NodeApp& app, std::string_view component
   }
   out.node = app.ResolveNodeOptions(out.config.node());
   return out;
+}
+template <class Config>
+NodeConfig<Config> LoadNodeConfig(const NodeApp& app, std::string_view component) {
+  return LoadNodeConfig<Config>(app, app.config_path(), component);
 }
 
 }  // namespace flowindi::runtime

@@ -7,10 +7,12 @@
 #include <cstdint>
 #include <cstring>
 #include <functional>
+#include <memory>
 #include <mutex>
 #include <stdexcept>
 #include <string>
 #include <thread>
+#include <typeindex>
 
 #include <fastdds/dds/core/LoanableSequence.hpp>
 #include <fastdds/dds/publisher/DataWriter.hpp>
@@ -18,7 +20,9 @@
 #include <fastdds/dds/subscriber/DataReader.hpp>
 #include <fastdds/dds/subscriber/DataReaderListener.hpp>
 #include <fastdds/dds/subscriber/SampleInfo.hpp>
+#include <fastdds/rtps/common/InstanceHandle.h>
 
+#include "flowindi/runtime/local_bus.h"
 #include "flowindi/runtime/participant.h"
 
 namespace flowindi::runtime {
@@ -43,6 +47,15 @@ inline std::int64_t ToNs(const eprosima::fastrtps::rtps::Time_t& t) {
   return static_cast<std::int64_t>(t.seconds()) * 1'000'000'000 +
          static_cast<std::int64_t>(t.nanosec());
 }
+inline std::int64_t RealtimeNs() {
+  return std::chrono::duration_cast<std::chrono::nanoseconds>(
+             std::chrono::system_clock::now().time_since_epoch())
+      .count();
+}
+inline void CopyGuid(const eprosima::fastrtps::rtps::GUID_t& guid, std::uint8_t* out) {
+  std::memcpy(out, guid.guidPrefix.value, 12);
+  std::memcpy(out + 12, guid.entityId.value, 4);
+}
 inline bool WaitFor(const std::function<bool()>& done, double timeout_s) {
   const auto deadline = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
   while (!done()) {
@@ -58,15 +71,26 @@ class Publisher final : public eprosima::fastdds::dds::DataWriterListener {
  public:
   using Data = typename PubSubType::type;
 
+  // With `local` (a composed process, local_bus.h) a sample goes to the process's own
+  // subscriptions directly, and through DDS only when a reader outside the process has matched
+  // or the topic is durable (a later reader must find it).
   Publisher(Participant* participant, const std::string& dds_topic, const QosSettings& qos,
-            TrafficCounters* counters)
-      : participant_(participant), counters_(counters), dds_topic_(dds_topic) {
+            TrafficCounters* counters, LocalBus* local = nullptr)
+      : participant_(participant),
+        counters_(counters),
+        dds_topic_(dds_topic),
+        local_(local),
+        always_to_dds_(qos.transient_local) {
     eprosima::fastdds::dds::Topic* topic = participant->GetTopic(dds_topic, new PubSubType());
     eprosima::fastdds::dds::StatusMask mask =
         eprosima::fastdds::dds::StatusMask::publication_matched();
     writer_ =
         participant->publisher()->create_datawriter(topic, participant->WriterQos(qos), this, mask);
     if (writer_ == nullptr) throw std::runtime_error("cannot create DDS writer on " + dds_topic);
+    if (local_ != nullptr) {
+      channel_ = local_->ChannelOf(dds_topic);
+      detail::CopyGuid(writer_->guid(), local_guid_);
+    }
   }
   ~Publisher() override {
     writer_->set_listener(nullptr);
@@ -77,7 +101,7 @@ class Publisher final : public eprosima::fastdds::dds::DataWriterListener {
 
   // Writes one sample; false if DDS refused it (the sample is dropped and counted as a fault).
   bool Publish(const Data& sample) {
-    const bool ok = writer_->write(const_cast<Data*>(&sample));
+    const bool ok = !DeliverLocally(sample) || writer_->write(const_cast<Data*>(&sample));
     Count(ok);
     return ok;
   }
@@ -90,6 +114,11 @@ class Publisher final : public eprosima::fastdds::dds::DataWriterListener {
     if (writer_->loan_sample(loan) == ReturnCode_t::RETCODE_OK) {
       Data* sample = static_cast<Data*>(loan);
       fill(*sample);
+      if (!DeliverLocally(*sample)) {
+        writer_->discard_loan(loan);
+        Count(true);
+        return true;
+      }
       const bool ok = writer_->write(sample);
       if (!ok) writer_->discard_loan(loan);
       Count(ok);
@@ -102,6 +131,8 @@ class Publisher final : public eprosima::fastdds::dds::DataWriterListener {
   }
 
   std::int32_t matched_readers() const { return matched_.load(); }
+  // Of those, the readers in other processes (all of them without a LocalBus).
+  std::int32_t remote_readers() const { return remote_matched_.load(); }
   bool WaitForReaders(std::int32_t count, double timeout_s) const {
     return detail::WaitFor([&] { return matched_.load() >= count; }, timeout_s);
   }
@@ -121,6 +152,23 @@ class Publisher final : public eprosima::fastdds::dds::DataWriterListener {
       eprosima::fastdds::dds::DataWriter*,
       const eprosima::fastdds::dds::PublicationMatchedStatus& status) override {
     matched_.store(status.current_count);
+    const eprosima::fastrtps::rtps::GUID_t reader =
+        eprosima::fastrtps::rtps::iHandle2GUID(status.last_subscription_handle);
+    if (local_ == nullptr || !local_->IsLocal(reader.guidPrefix.value)) {
+      remote_matched_.fetch_add(status.current_count_change);
+    }
+  }
+  // Hands the sample to the process's own subscriptions (a composed process); true if DDS must
+  // carry it as well.
+  bool DeliverLocally(const Data& sample) {
+    if (local_ == nullptr) return true;
+    SampleMeta meta;
+    meta.source_timestamp_ns = detail::RealtimeNs();
+    meta.reception_timestamp_ns = meta.source_timestamp_ns;
+    meta.writer_sequence = local_sequence_.fetch_add(1, std::memory_order_relaxed) + 1;
+    std::memcpy(meta.writer_guid, local_guid_, sizeof(local_guid_));
+    local_->Publish(channel_, std::type_index(typeid(Data)), &sample, meta);
+    return always_to_dds_ || remote_matched_.load(std::memory_order_relaxed) > 0;
   }
   void Count(bool ok) {
     if (ok) {
@@ -136,14 +184,22 @@ class Publisher final : public eprosima::fastdds::dds::DataWriterListener {
   std::string dds_topic_;
   eprosima::fastdds::dds::DataWriter* writer_ = nullptr;
   std::atomic<std::int32_t> matched_{0};
+  std::atomic<std::int32_t> remote_matched_{0};
   std::atomic<std::uint64_t> published_{0};
+  LocalBus* local_ = nullptr;
+  LocalBus::Channel* channel_ = nullptr;
+  bool always_to_dds_ = false;
+  std::uint8_t local_guid_[16] = {};
+  std::atomic<std::uint64_t> local_sequence_{0};
   std::mutex fallback_mutex_;
   std::unique_ptr<Data> fallback_;
 };
 
 // Calls `on_sample` for every valid sample, on a Fast DDS listener thread. Callbacks of one
 // subscription never run concurrently with each other; callbacks of different subscriptions
-// may, so a node that shares state between them locks it.
+// may, so a node that shares state between them locks it. With a LocalBus (a composed process)
+// the samples of the process's own publishers come from it, on the publisher's thread, and
+// their DDS copies are dropped.
 template <class PubSubType>
 class Subscription final : public eprosima::fastdds::dds::DataReaderListener {
  public:
@@ -152,11 +208,12 @@ class Subscription final : public eprosima::fastdds::dds::DataReaderListener {
   using DeadlineCallback = std::function<void(std::int32_t total_missed)>;
 
   Subscription(Participant* participant, const std::string& dds_topic, const QosSettings& qos,
-               TrafficCounters* counters, Callback on_sample)
+               TrafficCounters* counters, Callback on_sample, LocalBus* local = nullptr)
       : participant_(participant),
         counters_(counters),
         dds_topic_(dds_topic),
-        on_sample_(std::move(on_sample)) {
+        on_sample_(std::move(on_sample)),
+        local_(local) {
     eprosima::fastdds::dds::Topic* topic = participant->GetTopic(dds_topic, new PubSubType());
     eprosima::fastdds::dds::StatusMask mask =
         eprosima::fastdds::dds::StatusMask::data_available()
@@ -165,8 +222,17 @@ class Subscription final : public eprosima::fastdds::dds::DataReaderListener {
     reader_ = participant->subscriber()->create_datareader(topic, participant->ReaderQos(qos), this,
                                                            mask);
     if (reader_ == nullptr) throw std::runtime_error("cannot create DDS reader on " + dds_topic);
+    if (local_ != nullptr) {
+      channel_ = local_->ChannelOf(dds_topic);
+      target_ = local_->Attach(channel_, std::type_index(typeid(Data)),
+                               [this](const void* sample, const SampleMeta& meta) {
+                                 std::lock_guard<std::mutex> lock(take_mutex_);
+                                 Receive(*static_cast<const Data*>(sample), meta);
+                               });
+    }
   }
   ~Subscription() override {
+    if (local_ != nullptr) local_->Detach(channel_, target_);
     reader_->set_listener(nullptr);
     std::lock_guard<std::mutex> lock(take_mutex_);
     participant_->subscriber()->delete_datareader(reader_);
@@ -197,19 +263,24 @@ class Subscription final : public eprosima::fastdds::dds::DataReaderListener {
     while (reader->take(samples, infos) == ReturnCode_t::RETCODE_OK) {
       for (eprosima::fastdds::dds::LoanableCollection::size_type i = 0; i < infos.length(); ++i) {
         if (!infos[i].valid_data) continue;
+        const auto& guid = infos[i].sample_identity.writer_guid();
+        // Delivered already, by the local bus.
+        if (local_ != nullptr && local_->IsLocal(guid.guidPrefix.value)) continue;
         SampleMeta meta;
         meta.source_timestamp_ns = detail::ToNs(infos[i].source_timestamp);
         meta.reception_timestamp_ns = detail::ToNs(infos[i].reception_timestamp);
         meta.writer_sequence = infos[i].sample_identity.sequence_number().to64long();
-        const auto& guid = infos[i].sample_identity.writer_guid();
-        std::memcpy(meta.writer_guid, guid.guidPrefix.value, 12);
-        std::memcpy(meta.writer_guid + 12, guid.entityId.value, 4);
-        received_.fetch_add(1, std::memory_order_relaxed);
-        counters_->messages_in.fetch_add(1, std::memory_order_relaxed);
-        on_sample_(samples[i], meta);
+        detail::CopyGuid(guid, meta.writer_guid);
+        Receive(samples[i], meta);
       }
       reader->return_loan(samples, infos);
     }
+  }
+  // take_mutex_ held.
+  void Receive(const Data& sample, const SampleMeta& meta) {
+    received_.fetch_add(1, std::memory_order_relaxed);
+    counters_->messages_in.fetch_add(1, std::memory_order_relaxed);
+    on_sample_(sample, meta);
   }
   void on_subscription_matched(
       eprosima::fastdds::dds::DataReader*,
@@ -231,6 +302,9 @@ class Subscription final : public eprosima::fastdds::dds::DataReaderListener {
   Callback on_sample_;
   DeadlineCallback on_deadline_;
   eprosima::fastdds::dds::DataReader* reader_ = nullptr;
+  LocalBus* local_ = nullptr;
+  LocalBus::Channel* channel_ = nullptr;
+  std::shared_ptr<LocalBus::Target> target_;
   std::mutex take_mutex_;
   std::mutex deadline_mutex_;
   std::atomic<std::int32_t> matched_{0};
