@@ -35,9 +35,13 @@ flowindi_add_library(flowindi_controller_messages
   DEPS flowindi_controller_core flowindi_msgs)
 
 # The node: flow/state -> control/command + control/telemetry, one per flow state.
-flowindi_add_executable(flowindi_controller
-  SOURCES node/controller_node.cpp
+flowindi_add_library(flowindi_controller_component
+  SOURCES node/controller_component.cpp
+  INCLUDE ${CMAKE_CURRENT_SOURCE_DIR}/node
   DEPS flowindi_controller_config flowindi_controller_messages flowindi_runtime)
+flowindi_add_executable(flowindi_controller
+  SOURCES node/controller_main.cpp
+  DEPS flowindi_controller_component)
 # The per-step path is small fixed-size linear algebra: -O3 unrolls and vectorises it (about
 # 15 % fewer instructions per step than -O2, measured with callgrind on bench_controller).
 target_compile_options(flowindi_controller_core PRIVATE $<$<NOT:$<CONFIG:Debug>>:-O3>)

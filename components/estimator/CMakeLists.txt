@@ -11,6 +11,10 @@ flowindi_add_library(flowindi_estimator_config
   SOURCES node/estimator_config.cpp
   INCLUDE ${CMAKE_CURRENT_SOURCE_DIR}/node
   DEPS flowindi_estimator_core flowindi_proto)
+flowindi_add_library(flowindi_estimator_component
+  SOURCES node/estimator_component.cpp
+  INCLUDE ${CMAKE_CURRENT_SOURCE_DIR}/node
+  DEPS flowindi_estimator_config flowindi_runtime)
 flowindi_add_executable(flowindi_estimator
   SOURCES node/estimator_main.cpp
-  DEPS flowindi_estimator_config flowindi_runtime)
+  DEPS flowindi_estimator_component)

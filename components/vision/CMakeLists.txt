@@ -19,6 +19,10 @@ flowindi_add_library(flowindi_vision_config
   SOURCES node/vision_config.cpp
   INCLUDE ${CMAKE_CURRENT_SOURCE_DIR}/node
   DEPS flowindi_vision_core flowindi_proto)
+flowindi_add_library(flowindi_vision_component
+  SOURCES node/vision_component.cpp
+  INCLUDE ${CMAKE_CURRENT_SOURCE_DIR}/node
+  DEPS flowindi_vision_config flowindi_runtime)
 flowindi_add_executable(flowindi_vision
   SOURCES node/vision_main.cpp
-  DEPS flowindi_vision_config flowindi_runtime)
+  DEPS flowindi_vision_component)

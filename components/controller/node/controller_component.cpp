@@ -1,4 +1,5 @@
-// flowindi_controller: the INDI optical-flow controller node. Adapts the controller core to the
+// The controller component (flowindi_controller alone, or in a container): the INDI optical-flow
+// controller node. Adapts the controller core to the
 // bus: flow/state in, one control/command (and one control/telemetry) out per flow state, with
 // setpoints and mode requests from control/setpoint and the autopilot's vehicle/status.
 //
@@ -17,6 +18,7 @@
 #include <string>
 #include <vector>
 
+#include "controller_component.h"
 #include "controller_config.h"
 #include "controller_messages.h"
 #include "flowindi/config/controller.pb.h"
@@ -58,8 +60,8 @@ std::string Hex(std::uint32_t value) {
 }
 
 int RunController(const flowindi::config::NodeOptions& options,
-                  const fc::ControllerParams& params) {
-  rt::Node node("controller", options);
+                  const fc::ControllerParams& params, rt::ProcessBus* bus) {
+  rt::Node node("controller", options, bus);
   fc::Controller controller(params);
   std::mutex mutex;
   Events events;
@@ -292,10 +294,11 @@ int RunController(const flowindi::config::NodeOptions& options,
 
 }  // namespace
 
-int main(int argc, char** argv) {
-  rt::InstallShutdownHandling();
-  rt::NodeApp app(
-      "flowindi_controller",
+namespace flowindi::controller {
+
+const rt::ComponentSpec& ControllerComponent() {
+  static const rt::ComponentSpec spec{
+      "controller", "flowindi_controller",
       "INDI optical-flow controller (Ho & Zhou, RSS 2023). Subscribes flow/state, "
       "control/setpoint and vehicle/status; publishes one control/command and one "
       "control/telemetry per flow state, stamped with the flow state's stamps (lockstep). "
@@ -305,16 +308,21 @@ int main(int argc, char** argv) {
       "checks. Starts idle and "
       "disarmed; arm, then hover, track or land through control/setpoint mode requests. "
       "The configuration (ControllerConfig, e.g. share/flowindi/config/controller.pbtxt) "
-      "documents every field with unit, default and range.");
-  app.RequireConfig();
-  return app.Run(argc, argv, [&] {
-    auto cfg = rt::LoadNodeConfig<flowindi::config::ControllerConfig>(app, "controller");
-    const fc::ControllerParams params = fc::ParamsFromConfig(cfg.config);
-    try {
-      params.Validate();
-    } catch (const std::invalid_argument& error) {
-      throw rt::LocateValidationError(cfg.config, cfg.locations, "controller", error);
-    }
-    return RunController(cfg.node, params);
-  });
+      "documents every field with unit, default and range.",
+      true, [](const rt::ComponentContext& context) -> rt::ComponentRun {
+        auto cfg = rt::LoadNodeConfig<flowindi::config::ControllerConfig>(
+            *context.app, context.config_path, "controller");
+        const fc::ControllerParams params = fc::ParamsFromConfig(cfg.config);
+        try {
+          params.Validate();
+        } catch (const std::invalid_argument& error) {
+          throw rt::LocateValidationError(cfg.config, cfg.locations, "controller", error);
+        }
+        return [options = cfg.node, params, bus = context.bus] {
+          return RunController(options, params, bus);
+        };
+      }};
+  return spec;
 }
+
+}  // namespace flowindi::controller
