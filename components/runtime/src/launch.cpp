@@ -8,6 +8,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <iomanip>
 #include <iostream>
 #include <mutex>
@@ -169,6 +170,58 @@ std::vector<std::pair<std::string, std::string>> RunSetup(const std::string& exe
     values.emplace_back(line.substr(0, eq), line.substr(eq + 1));
   }
   return values;
+}
+
+// A name for one process entry's field, and the error at that field's place in the file.
+using FailAt = std::function<ConfigError(const std::string& field, const std::string& message)>;
+
+// Moves each process planned into a container (LaunchProcess.container) into it, as a
+// --component argument; a flowindi_container entry that holds nothing then is not run.
+void ComposeContainers(const std::vector<std::string>& fields, const FailAt& fail,
+                       std::vector<PlannedProcess>* processes) {
+  const auto is_container = [](const PlannedProcess& p) {
+    return fs::path(p.spec.executable).filename() == "flowindi_container";
+  };
+  std::vector<bool> keep(processes->size(), true);
+  for (std::size_t i = 0; i < processes->size(); ++i) {
+    const PlannedProcess& part = (*processes)[i];
+    if (part.container.empty()) continue;
+    const std::string& field = fields[i];
+    const auto host = std::find_if(processes->begin(), processes->end(), [&](const auto& p) {
+      return p.name == part.container;
+    });
+    if (host == processes->end() || !is_container(*host)) {
+      throw fail(field + ".container", "no flowindi_container process '" + part.container +
+                                           "' in this run to hold '" + part.name + "'");
+    }
+    const auto same = [&](bool equal, const std::string& what) {
+      if (!equal) {
+        throw fail(field + "." + what, "'" + part.name + "' runs in '" + host->name +
+                                           "': its " + what + " must be the container's");
+      }
+    };
+    same(part.own_args == host->own_args, "args");
+    same(part.own_profile == host->own_profile, "profile");
+    same(part.role == host->role, "host_role");
+    same(part.own_cpus == host->own_cpus, "cpus");
+    same(part.spec.env.empty(), "env");
+    host->spec.args.push_back("--component");
+    host->spec.args.push_back(part.component +
+                              (part.component_config.empty() ? "" : "=" + part.component_config));
+    keep[i] = false;
+  }
+  for (std::size_t i = 0; i < processes->size(); ++i) {
+    const auto& args = (*processes)[i].spec.args;
+    if (is_container((*processes)[i]) &&
+        std::find(args.begin(), args.end(), "--component") == args.end()) {
+      keep[i] = false;
+    }
+  }
+  std::vector<PlannedProcess> kept;
+  for (std::size_t i = 0; i < processes->size(); ++i) {
+    if (keep[i]) kept.push_back(std::move((*processes)[i]));
+  }
+  *processes = std::move(kept);
 }
 
 }  // namespace
@@ -350,21 +403,26 @@ LaunchPlan BuildLaunchPlan(const LaunchFile& file, const ConfigLocations& locati
                                           launch_dir.string() + " and " + ShareFile("config") +
                                           ")");
       }
+      out.component_config = resolved.lexically_normal().string();
       out.spec.args.push_back("--config");
-      out.spec.args.push_back(resolved.lexically_normal().string());
+      out.spec.args.push_back(out.component_config);
     }
+    out.own_profile = process.has_profile() ? substitute(process.profile(), "profile") : profile;
     if (!process.plain()) {
-      out.spec.args.insert(
-          out.spec.args.end(),
-          {"--vehicle", vehicle, "--domain", std::to_string(domain), "--profile",
-           process.has_profile() ? substitute(process.profile(), "profile") : profile});
+      out.spec.args.insert(out.spec.args.end(), {"--vehicle", vehicle, "--domain",
+                                                 std::to_string(domain), "--profile",
+                                                 out.own_profile});
       if (!discovery_server.empty()) {
         out.spec.args.insert(out.spec.args.end(), {"--discovery-server", discovery_server});
       }
     }
     for (int a = 0; a < process.args_size(); ++a) {
-      out.spec.args.push_back(substitute(process.args(a), "args[" + std::to_string(a) + "]"));
+      out.own_args.push_back(substitute(process.args(a), "args[" + std::to_string(a) + "]"));
     }
+    out.spec.args.insert(out.spec.args.end(), out.own_args.begin(), out.own_args.end());
+    out.container = substitute(process.container(), "container");
+    out.component = fs::path(executable).filename().string();
+    if (out.component.rfind("flowindi_", 0) == 0) out.component.erase(0, 9);
     for (int e = 0; e < process.env_size(); ++e) {
       out.spec.env[process.env(e).name()] =
           substitute(process.env(e).value(), "env[" + std::to_string(e) + "].value");
@@ -380,6 +438,7 @@ LaunchPlan BuildLaunchPlan(const LaunchFile& file, const ConfigLocations& locati
       }
       out.spec.cpus.push_back(process.cpus(c));
     }
+    out.own_cpus = out.spec.cpus;
 
     out.on_exit = process.on_exit();
     out.max_restarts = process.max_restarts();
@@ -394,11 +453,14 @@ LaunchPlan BuildLaunchPlan(const LaunchFile& file, const ConfigLocations& locati
     }
     return out;
   };
+  std::vector<std::string> fields;  // of plan.processes
   for (int i = 0; i < file.process_size(); ++i) {
     if (auto p = plan_one(file.process(i), "process[" + std::to_string(i) + "]")) {
       plan.processes.push_back(std::move(*p));
+      fields.push_back("process[" + std::to_string(i) + "]");
     }
   }
+  ComposeContainers(fields, fail, &plan.processes);
   for (int i = 0; i < file.after_size(); ++i) {
     if (auto p = plan_one(file.after(i), "after[" + std::to_string(i) + "]")) {
       plan.after.push_back(std::move(*p));

@@ -34,3 +34,11 @@ flowindi_add_test(integration_time_base_test LABEL integration EXTRA_LABELS runt
   DEPS flowindi_test_support flowindi_runtime flowindi_msgs TIMEOUT 300)
 add_dependencies(integration_time_base_test flowindi_simulation flowindi_controller
   flowindi_console flowindi_share)
+
+# The flight scenarios with a composed vehicle process against a process each: the same flights.
+flowindi_add_test(integration_composed_flights_test LABEL integration EXTRA_LABELS simulation
+  SOURCES composed_flights_test.cpp
+  DEPS flowindi_test_support TIMEOUT 1500)
+add_dependencies(integration_composed_flights_test flowindi_launch flowindi_simulation
+  flowindi_vision flowindi_estimator flowindi_controller flowindi_container flowindi_recorder
+  flowindi_console flowindi_log_export flowindi_share)

@@ -17,6 +17,7 @@
 
 #include <gtest/gtest.h>
 
+#include "flight_outputs.h"
 #include "test_support.h"
 
 namespace flowindi::testing {
@@ -28,22 +29,6 @@ struct Case {
   double max_lateral_rms;     // true lateral flow minus setpoint, over the descent or the hover
   double max_divergence_rms;  // measured divergence minus setpoint
 };
-
-// Every number that follows "key": in the JSON text, in order (arrays flattened).
-std::vector<double> JsonNumbers(const std::string& json, const std::string& key) {
-  std::vector<double> out;
-  const std::regex pattern("\"" + key + "\": (\\[[^\\]]*\\]|-?[0-9.eE+-]+|null)");
-  for (auto it = std::sregex_iterator(json.begin(), json.end(), pattern);
-       it != std::sregex_iterator(); ++it) {
-    const std::string value = (*it)[1];
-    const std::regex number("-?[0-9.]+(?:[eE][+-]?[0-9]+)?|null");
-    for (auto n = std::sregex_iterator(value.begin(), value.end(), number);
-         n != std::sregex_iterator(); ++n) {
-      out.push_back(n->str() == "null" ? std::nan("") : std::stod(n->str()));
-    }
-  }
-  return out;
-}
 
 // The report's landing: a touchdown under 1 m/s, the height's exponent within 15 % of
 // theta_z*/c_z.
@@ -122,18 +107,6 @@ TEST(FlightScenarios, TheIdealFlowScenarioFliesWithoutVisionOrEstimator) {
   ASSERT_FALSE(json.empty()) << "no report.json in " << out << "/report";
   std::cout << ReadFile(out + "/report/report.txt");
   ExpectGentleLandingAtTheSetpointRate(json);
-}
-
-// The data rows of a truth log (its '#' header names the run), a frame the simulator sent
-// again (frame 0, until answered) once.
-std::vector<std::string> TruthRows(const std::string& path) {
-  std::vector<std::string> rows;
-  std::istringstream in(ReadFile(path));
-  for (std::string line; std::getline(in, line);) {
-    if (line.empty() || line[0] == '#' || (!rows.empty() && rows.back() == line)) continue;
-    rows.push_back(line);
-  }
-  return rows;
 }
 
 TEST(FlightScenarios, TheSameMissionFliesTheSameFramesOnEveryRunAndFromACopyOfItsFile) {

@@ -35,6 +35,14 @@ struct PlannedProcess {
   unsigned max_restarts = 0;
   double restart_delay_s = 0.0;
   double start_delay_s = 0.0;
+  // A component of a container process (LaunchProcess.container): the container's name, and
+  // what it is given in there.
+  std::string container;
+  std::string component;               // "vision" for flowindi_vision
+  std::string component_config;        // its config file, resolved; empty: its defaults
+  std::vector<std::string> own_args;   // the entry's args, substituted
+  std::string own_profile;             // its profile, substituted
+  std::vector<unsigned> own_cpus;
 };
 
 struct LaunchPlan {
