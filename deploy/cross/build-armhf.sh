@@ -46,7 +46,7 @@ cmake -S "$root" -B "$build" -G Ninja \
   -DFLOWINDI_ONBOARD_ONLY=ON -DFLOWINDI_BUILD_BENCHMARKS=OFF -DCMAKE_BUILD_TYPE=Release >/dev/null
 all_targets="$(ninja -C "$build" -t targets all | cut -d: -f1)"
 targets=(flowindi_share)
-for b in flowindi_hal flowindi_vision flowindi_estimator flowindi_controller flowindi_health; do
+for b in flowindi_hal flowindi_container flowindi_vision flowindi_estimator flowindi_controller flowindi_health; do
   grep -qx "$b" <<<"$all_targets" && targets+=("$b")
 done
 if [[ "$run_tests" == 1 ]]; then

@@ -13,8 +13,9 @@ BUILD_DIR  an armhf build (deploy/cross/build-armhf.sh makes build-armhf)
 SYSROOT    the armhf sysroot it was built against (deploy/cross/make-sysroot.sh)
 OUT_DIR    where to write the bundle; OUT_DIR.tar.gz is written next to it
 
-Bundles those of flowindi_hal, flowindi_vision, flowindi_estimator, flowindi_controller and
-flowindi_health that BUILD_DIR/bin holds. Exit status: 0 done, 1 failed, 2 bad usage.
+Bundles those of flowindi_hal, flowindi_container, flowindi_vision, flowindi_estimator,
+flowindi_controller and flowindi_health that BUILD_DIR/bin holds. Exit status: 0 done, 1 failed,
+2 bad usage.
 TXT
 }
 if [[ "${1:-}" == "-h" || "${1:-}" == "--help" ]]; then usage; exit 0; fi
@@ -26,7 +27,7 @@ readelf=arm-linux-gnueabihf-readelf
 command -v "$readelf" >/dev/null || { echo "bundle: $readelf missing (crossbuild-essential-armhf)" >&2; exit 1; }
 
 binaries=()
-for b in flowindi_hal flowindi_vision flowindi_estimator flowindi_controller flowindi_health; do
+for b in flowindi_hal flowindi_container flowindi_vision flowindi_estimator flowindi_controller flowindi_health; do
   [[ -x "$build/bin/$b" ]] && binaries+=("$b")
 done
 [[ ${#binaries[@]} -gt 0 ]] || { echo "bundle: no onboard binary in $build/bin" >&2; exit 1; }

@@ -2,6 +2,8 @@
 # Starts or stops FlowINDI's onboard set on a vehicle without systemd (the Bebop 2's firmware):
 # the role flowindi-onboard.target plays elsewhere. POSIX sh (BusyBox ash on the Bebop).
 #   flowindi-onboard.sh start | stop | status
+# The hal, and the vision, estimator and controller composed in one vehicle process
+# (flowindi_container); FLOWINDI_COMPOSED=0 runs the three as a process each.
 # Runs from the bundle folder (deploy/cross/bundle.sh); configs from $FLOWINDI_CONFIG_DIR
 # (default <bundle>/config: hal.pbtxt, vision.pbtxt, estimator.pbtxt, controller.pbtxt), logs
 # to <bundle>/log/<node>.log. Settings: FLOWINDI_VEHICLE (mav1), FLOWINDI_DOMAIN (0).
@@ -10,7 +12,11 @@ here=$(cd "$(dirname "$0")" && pwd)
 config_dir=${FLOWINDI_CONFIG_DIR:-$here/config}
 vehicle=${FLOWINDI_VEHICLE:-mav1}
 domain=${FLOWINDI_DOMAIN:-0}
-nodes="hal vision estimator controller"
+if [ "${FLOWINDI_COMPOSED:-1}" = 0 ]; then
+  nodes="hal vision estimator controller"
+else
+  nodes="hal vehicle"
+fi
 mkdir -p "$here/log" "$here/run"
 
 start_one() {
@@ -20,12 +26,21 @@ start_one() {
     echo "$node already running (pid $(cat "$pidfile"))"
     return 0
   fi
-  if [ ! -x "$here/bin/flowindi_$node" ]; then
-    echo "$node: $here/bin/flowindi_$node is not in this bundle, skipped"
+  binary=flowindi_$node
+  [ "$node" = vehicle ] && binary=flowindi_container
+  if [ ! -x "$here/bin/$binary" ]; then
+    echo "$node: $here/bin/$binary is not in this bundle, skipped"
     return 0
   fi
-  "$here/bin/flowindi_$node" --config "$config_dir/$node.pbtxt" --vehicle "$vehicle" \
-    --domain "$domain" --log-format json >>"$here/log/$node.log" 2>&1 &
+  if [ "$node" = vehicle ]; then
+    set -- --name vehicle --component "vision=$config_dir/vision.pbtxt" \
+      --component "estimator=$config_dir/estimator.pbtxt" \
+      --component "controller=$config_dir/controller.pbtxt"
+  else
+    set -- --config "$config_dir/$node.pbtxt"
+  fi
+  "$here/bin/$binary" "$@" --vehicle "$vehicle" --domain "$domain" --log-format json \
+    >>"$here/log/$node.log" 2>&1 &
   echo $! >"$pidfile"
   echo "$node started (pid $!)"
 }
@@ -48,7 +63,8 @@ stop_one() {
 case "${1:-}" in
   start) for n in $nodes; do start_one "$n"; done ;;
   # The controller first, the hal last: the hal releases the autopilot when it stops.
-  stop) for n in controller estimator vision hal; do stop_one "$n"; done ;;
+  # Whichever form runs: a set started apart is stopped after a switch of FLOWINDI_COMPOSED.
+  stop) for n in vehicle controller estimator vision hal; do stop_one "$n"; done ;;
   status)
     for n in $nodes; do
       if [ -f "$here/run/$n.pid" ] && kill -0 "$(cat "$here/run/$n.pid")" 2>/dev/null; then
@@ -57,6 +73,6 @@ case "${1:-}" in
         echo "$n stopped"
       fi
     done ;;
-  -h|--help) sed -n '2,8p' "$0" ;;
+  -h|--help) sed -n '2,10p' "$0" ;;
   *) echo "usage: $0 start|stop|status" >&2; exit 2 ;;
 esac

@@ -1,10 +1,11 @@
 #!/usr/bin/env bash
 # The onboard systemd units (deploy/systemd, staged and installed in share/flowindi/systemd) as
 # deploy/systemd/README.md installs them, with the install paths pointed at this build:
-#   1. systemd-analyze verify finds nothing to say about the four services and the target;
-#   2. under a systemd user manager, `start flowindi-onboard.target` starts the hal, vision,
-#      estimator and controller, which stay up, and `stop` stops all four by SIGTERM within the
-#      units' TimeoutStopSec, each exiting 0 (systemd never had to kill one).
+#   1. systemd-analyze verify finds nothing to say about the services and the target;
+#   2. under a systemd user manager, `start flowindi-onboard.target` starts the hal and the
+#      vehicle process (the vision, the estimator and the controller composed in one
+#      flowindi_container, the onboard default), which stay up, and `stop` stops both by SIGTERM
+#      within the units' TimeoutStopSec, each exiting 0 (systemd never had to kill one).
 # This machine's PID 1 is not systemd, and a user manager refuses to start where the system was
 # not booted with systemd (/run/systemd/system missing); as root the test gives it that folder,
 # and the inaccessible nodes PID 1 would have made, in a mount namespace of its own (unshare -m),
@@ -18,7 +19,7 @@ src="${FLOWINDI_SOURCE_DIR:?}"
 # The units as the build stages and installs them (share/flowindi/systemd, also in the bundle).
 units_src="$bin/../share/flowindi/systemd"
 [[ -f "$units_src/flowindi-onboard.target" ]] || fail "no systemd units staged in $units_src"
-services=(hal vision estimator controller)
+services=(hal vehicle)  # what the target starts
 vehicle="systemd_$$"
 domain=$((100 + $$ % 100))
 
@@ -50,7 +51,7 @@ echo "== systemd-analyze verify"
 verify_out="$(cd "$units" && systemd-analyze verify ./*.service ./*.target 2>&1)" ||
   fail "systemd-analyze verify failed: $verify_out"
 [[ -z "$verify_out" ]] || fail "systemd-analyze verify has something to say: $verify_out"
-echo "   no finding for ${#services[@]} services and the target"
+echo "   no finding for $(ls "$units"/*.service | wc -l) services and the target"
 
 if [[ $(id -u) -ne 0 ]] || ! command -v unshare >/dev/null; then
   echo "SKIP: the user-manager run needs root for its mount namespace (see the header)"
@@ -66,7 +67,7 @@ for f in "$units"/*; do
 done
 # How each main process ended, as systemd tells ExecStopPost= (a stopped unit's own record is
 # gone once the manager unloads it): a drop-in, the shipped unit left as it is.
-for s in "${services[@]}"; do
+for s in hal vehicle vision estimator controller; do
   mkdir -p "$user_units/flowindi-$s.service.d"
   cat >"$user_units/flowindi-$s.service.d/test-exit.conf" <<DROPIN
 [Service]
@@ -101,7 +102,9 @@ for s in $SERVICES; do
   [[ "$(systemctl --user show -p NRestarts --value "$unit")" == 0 ]] || {
     echo "$unit restarted"; systemctl --user status "$unit" --no-pager; exit 1; }
   pid="$(systemctl --user show -p MainPID --value "$unit")"
-  grep -q "flowindi_$s" "/proc/$pid/cmdline" || { echo "$unit: pid $pid is not flowindi_$s"; exit 1; }
+  binary="flowindi_$s"
+  [[ $s == vehicle ]] && binary=flowindi_container
+  grep -q "$binary" "/proc/$pid/cmdline" || { echo "$unit: pid $pid is not $binary"; exit 1; }
   echo "   $unit active, pid $pid"
 done
 started=$(date +%s%N)
@@ -117,14 +120,14 @@ for _ in $(seq 200); do
   sleep 0.05
 done
 stopped=$(date +%s%N)
-echo "   stop of flowindi-onboard.target and its four units took $(( (stopped - started) / 1000000 )) ms"
+echo "   stop of flowindi-onboard.target and its units took $(( (stopped - started) / 1000000 )) ms"
 previous=0
-for s in controller estimator vision hal; do
+for s in vehicle hal; do
   at="$(cat "$WORK/exits/flowindi-$s.service.at" 2>/dev/null || echo 0)"
   (( at > previous )) || { echo "flowindi-$s.service stopped before the one after it in the chain"; exit 1; }
   previous=$at
 done
-echo "   in the order controller, estimator, vision, hal (the hal releases the autopilot last)"
+echo "   in the order vehicle, hal (the hal releases the autopilot last)"
 for s in $SERVICES; do
   unit="flowindi-$s.service"
   ended="$(cat "$WORK/exits/$unit" 2>/dev/null || echo "no record")"
