@@ -28,8 +28,17 @@
 // bridge's reception, serialization, queue and socket, and the loopback TCP to the client);
 // bridge_cpu_us: the bridge's CPU time per frame; ws_messages_per_frame, ws_missing_commands.
 //
-// BM_HopLatency/<profile>: one DDS hop between two processes, nothing else running (the floor
-// under each of the pipeline's hops).
+// BM_PipelineLatency/shm/composed: the same frames through one vehicle process,
+// flowindi_container holding the vision, the estimator and the controller (composition: one
+// participant, samples passed inside the process), on the same core as the bench.
+// composed_cpu_us is that process's CPU time per frame, the vision's compute included.
+//
+// BM_HopLatency/<profile>: one DDS hop between two processes through FlowINDI's runtime, nothing
+// else running (the floor under each of the pipeline's hops), both on the host's last CPU.
+// BM_HopLatency/reference: the same hop between a minimal Fast DDS writer and listener pair
+// (default QoS, best effort both ways, the shm profile's transport: shared memory only), made
+// with Fast DDS's API alone. It runs first; every hop case reports its figures as a ratio of the
+// reference's in the same run (there_p50_ratio, there_p99_ratio, back_...).
 //
 // BM_WakeLatency/<cores>: no DDS at all, one process waking another through a pipe at the
 // pipeline's 90 Hz, on one core or across two: what the kernel (and a hypervisor under it)
@@ -70,6 +79,11 @@
 #include <sys/socket.h>
 #include <sys/syscall.h>
 #include <sys/wait.h>
+
+#include <fastdds/dds/domain/DomainParticipantFactory.hpp>
+#include <fastdds/dds/publisher/Publisher.hpp>
+#include <fastdds/dds/subscriber/Subscriber.hpp>
+#include <fastdds/rtps/transport/shared_mem/SharedMemTransportDescriptor.h>
 
 #include "flowindi/ground_station/websocket.h"
 #include "flowindi/runtime/node.h"
@@ -227,9 +241,10 @@ ThreadCost CostOf(pid_t pid) {
 
 struct PipelineCase {
   std::string profile;
-  bool one_core;        // vehicle and nodes on the last CPU only
-  bool breakdown;       // also listen to flow/raw and flow/state, and time each stage
-  bool bridge = false;  // flowindi_bridge and a WebSocket client on the other CPUs
+  bool one_core;          // vehicle and nodes on the last CPU only
+  bool breakdown;         // also listen to flow/raw and flow/state, and time each stage
+  bool bridge = false;    // flowindi_bridge and a WebSocket client on the other CPUs
+  bool composed = false;  // the three nodes as components of one flowindi_container
 };
 
 // A Foxglove WebSocket client of flowindi_bridge on its own thread: subscribes to every channel
@@ -385,13 +400,25 @@ void BM_PipelineLatency(benchmark::State& state, const PipelineCase& run) {
 
   std::vector<std::unique_ptr<rt::Subprocess>> processes;
   const auto quiet = [](const std::string& line, bool) { std::cerr << line << '\n'; };
-  for (const auto& [binary, config] :
-       {std::pair<std::string, std::string>{"flowindi_vision", "vision.pbtxt"},
-        {"flowindi_estimator", "estimator.pbtxt"},
-        {"flowindi_controller", "controller.pbtxt"}}) {
+  const std::pair<std::string, std::string> nodes[] = {{"vision", "vision.pbtxt"},
+                                                        {"estimator", "estimator.pbtxt"},
+                                                        {"controller", "controller.pbtxt"}};
+  if (run.composed) {
+    std::vector<std::string> args = node_args("");
+    args.erase(args.begin(), args.begin() + 2);  // no --config: one per component
+    for (const auto& [name, config] : nodes) {
+      args.insert(args.end(), {"--component", name + "=" + rt::ShareFile("config/" + config)});
+    }
     processes.push_back(std::make_unique<rt::Subprocess>(
-        rt::ProcessSpec{flowindi::testing::Binary(binary), node_args(config), {}, "", {}, cpus},
+        rt::ProcessSpec{flowindi::testing::Binary("flowindi_container"), args, {}, "", {}, cpus},
         quiet));
+  } else {
+    for (const auto& [name, config] : nodes) {
+      processes.push_back(std::make_unique<rt::Subprocess>(
+          rt::ProcessSpec{flowindi::testing::Binary("flowindi_" + name), node_args(config), {}, "",
+                          {}, cpus},
+          quiet));
+    }
   }
 
   Arrivals arrivals;
@@ -543,17 +570,22 @@ void BM_PipelineLatency(benchmark::State& state, const PipelineCase& run) {
         static_cast<double>(ws_messages) / static_cast<double>(kWarmupFrames + kFrames);
     pids.pop_back();  // the pipeline's own cost below, as in the other cases
   }
-  double cpu_per_frame_us = 0.0, timeslices_per_frame = 0.0;
-  const char* const cost_names[] = {"vision", "estimator", "controller", "vehicle"};
+  double cpu_per_frame_us = 0.0, timeslices_per_frame = 0.0, components_cpu_us = 0.0;
+  const std::vector<std::string> cost_names =
+      run.composed ? std::vector<std::string>{"composed", "vehicle"}
+                   : std::vector<std::string>{"vision", "estimator", "controller", "vehicle"};
   for (std::size_t i = 0; i < pids.size(); ++i) {
     const double us =
         static_cast<double>(cost_after[i].run_ns - cost_before[i].run_ns) * 1e-3 / kFrames;
-    state.counters[std::string(cost_names[i]) + "_cpu_us"] = us;
+    state.counters[cost_names[i] + "_cpu_us"] = us;
     cpu_per_frame_us += us;
+    if (cost_names[i] != "vehicle") components_cpu_us += us;
     timeslices_per_frame +=
         static_cast<double>(cost_after[i].timeslices - cost_before[i].timeslices) / kFrames;
   }
   state.counters["cpu_per_frame_us"] = cpu_per_frame_us;
+  // The vision, the estimator and the controller, without the bench's vehicle side.
+  state.counters["components_cpu_us"] = components_cpu_us;
   state.counters["timeslices_per_frame"] = timeslices_per_frame;
 
   std::lock_guard<std::mutex> lock(arrivals.mutex);
@@ -590,6 +622,18 @@ void BM_PipelineLatency(benchmark::State& state, const PipelineCase& run) {
   stage("state", arrivals.state, nullptr);
 }
 
+// Puts the calling thread back on the CPUs it had when this was made.
+class AffinityRestorer {
+ public:
+  AffinityRestorer() { sched_getaffinity(0, sizeof set_, &set_); }
+  ~AffinityRestorer() { sched_setaffinity(0, sizeof set_, &set_); }
+  AffinityRestorer(const AffinityRestorer&) = delete;
+  AffinityRestorer& operator=(const AffinityRestorer&) = delete;
+
+ private:
+  cpu_set_t set_{};
+};
+
 // One DDS hop between two processes with nothing else running: the bench writes a flow/state
 // (best effort) at 90 Hz, an echo process answers each with a control/command (reliable) that
 // carries its arrival time. Counters: there (flow/state write -> echo), back (command write ->
@@ -608,27 +652,151 @@ int RunEcho(const std::string& profile, const std::string& vehicle, unsigned dom
   return 0;
 }
 
+// The reference hop: a minimal Fast DDS writer and listener pair, on Fast DDS's API alone.
+// Default QoS but best effort and keep last 1, shared-memory transport only (as the shm
+// profile); a ping of the flow/state type one way, a pong of the command type back.
+namespace dds = eprosima::fastdds::dds;
+
+class MinimalPair final : public dds::DataReaderListener {
+ public:
+  using OnSample = std::function<void(const void* sample)>;
+  MinimalPair(unsigned domain, const std::string& vehicle, dds::TopicDataType* out_type,
+              std::string_view out_topic, dds::TopicDataType* in_type,
+              std::string_view in_topic, void* in_sample, OnSample on_sample)
+      : in_sample_(in_sample), on_sample_(std::move(on_sample)) {
+    dds::DomainParticipantQos qos;
+    qos.transport().use_builtin_transports = false;
+    qos.transport().user_transports.push_back(
+        std::make_shared<eprosima::fastdds::rtps::SharedMemTransportDescriptor>());
+    participant_ = dds::DomainParticipantFactory::get_instance()->create_participant(domain, qos);
+    if (participant_ == nullptr) throw std::runtime_error("reference: no participant");
+    dds::TypeSupport(out_type).register_type(participant_);
+    dds::TypeSupport(in_type).register_type(participant_);
+    dds::Topic* out = participant_->create_topic(rt::DdsTopicName(vehicle, out_topic),
+                                                 out_type->getName(), dds::TOPIC_QOS_DEFAULT);
+    dds::Topic* in = participant_->create_topic(rt::DdsTopicName(vehicle, in_topic),
+                                                in_type->getName(), dds::TOPIC_QOS_DEFAULT);
+    dds::DataWriterQos wq = dds::DATAWRITER_QOS_DEFAULT;
+    wq.reliability().kind = dds::BEST_EFFORT_RELIABILITY_QOS;
+    wq.history().depth = 1;
+    dds::DataReaderQos rq = dds::DATAREADER_QOS_DEFAULT;
+    rq.reliability().kind = dds::BEST_EFFORT_RELIABILITY_QOS;
+    rq.history().depth = 1;
+    writer_ = participant_->create_publisher(dds::PUBLISHER_QOS_DEFAULT)
+                  ->create_datawriter(out, wq);
+    reader_ = participant_->create_subscriber(dds::SUBSCRIBER_QOS_DEFAULT)
+                  ->create_datareader(in, rq, this);
+    if (writer_ == nullptr || reader_ == nullptr) throw std::runtime_error("reference: no endpoint");
+  }
+  ~MinimalPair() override {
+    reader_->set_listener(nullptr);
+    participant_->delete_contained_entities();
+    dds::DomainParticipantFactory::get_instance()->delete_participant(participant_);
+  }
+  MinimalPair(const MinimalPair&) = delete;
+  MinimalPair& operator=(const MinimalPair&) = delete;
+
+  void Write(void* sample) { writer_->write(sample); }
+  bool Matched() {
+    dds::PublicationMatchedStatus out;
+    dds::SubscriptionMatchedStatus in;
+    writer_->get_publication_matched_status(out);
+    reader_->get_subscription_matched_status(in);
+    return out.current_count > 0 && in.current_count > 0;
+  }
+
+ private:
+  void on_data_available(dds::DataReader* reader) override {
+    dds::SampleInfo info;
+    while (reader->take_next_sample(in_sample_, &info) == ReturnCode_t::RETCODE_OK) {
+      if (info.valid_data) on_sample_(in_sample_);
+    }
+  }
+
+  void* in_sample_;
+  OnSample on_sample_;
+  dds::DomainParticipant* participant_ = nullptr;
+  dds::DataWriter* writer_ = nullptr;
+  dds::DataReader* reader_ = nullptr;
+};
+
+int RunReferenceEcho(const std::string& vehicle, unsigned domain) {
+  msg::FlowState ping;
+  msg::Command pong;
+  MinimalPair* pair_ptr = nullptr;
+  MinimalPair pair(domain, vehicle, new msg::CommandPubSubType(), rt::topic::kControlCommand,
+                   new msg::FlowStatePubSubType(), rt::topic::kFlowState, &ping,
+                   [&](const void*) {
+                     pong.stamp_ns(MonotonicNs());
+                     pong.source_stamp_ns(ping.source_stamp_ns());
+                     if (pair_ptr != nullptr) pair_ptr->Write(&pong);
+                   });
+  pair_ptr = &pair;
+  rt::WaitForShutdown();
+  pair_ptr = nullptr;
+  return 0;
+}
+
+// The figures of BM_HopLatency/reference in this run, for the other hop cases' ratios.
+struct HopFigures {
+  bool measured = false;
+  double there_p50_us = 0, there_p99_us = 0, back_p50_us = 0, back_p99_us = 0;
+};
+HopFigures g_reference_hop;
+
 void BM_HopLatency(benchmark::State& state, const std::string& profile) {
   if (Interrupted(state)) return;
   constexpr int kPings = 3000;
+  const bool reference = profile == "reference";
   const std::string vehicle = flowindi::testing::UniqueVehicle("hop_" + profile);
   const unsigned domain = flowindi::testing::UniqueDomain();
+  // Both ends on the host's last CPU, as the one-core pipeline.
+  const AffinityRestorer restore_affinity;
+  const std::vector<unsigned> cpus{rt::ConfiguredCpus() - 1};
+  RunOn(cpus);
   rt::Subprocess echo(
-      rt::ProcessSpec{
-          "/proc/self/exe", {"--echo", profile, vehicle, std::to_string(domain)}, {}, "", {}},
+      rt::ProcessSpec{"/proc/self/exe",
+                      {"--echo", profile, vehicle, std::to_string(domain)},
+                      {},
+                      "",
+                      {},
+                      cpus},
       [](const std::string& line, bool) { std::cerr << line << '\n'; });
-  rt::Node node("hop_bench", BenchNodeOptions(vehicle, domain, profile));
   std::mutex mutex;
   TimeOf there, back;
-  auto pub = node.Advertise<msg::FlowStatePubSubType>(rt::topic::kFlowState);
-  auto sub = node.Subscribe<msg::CommandPubSubType>(
-      rt::topic::kControlCommand, [&](const msg::Command& c, const rt::SampleMeta&) {
-        const std::int64_t now = MonotonicNs();
-        std::lock_guard<std::mutex> lock(mutex);
-        there.emplace(c.source_stamp_ns(), c.stamp_ns());
-        back.emplace(c.source_stamp_ns(), now);
-      });
-  if (!pub->WaitForReaders(1, 30.0) || !sub->WaitForWriters(1, 30.0)) {
+  const auto on_pong = [&](const msg::Command& c) {
+    const std::int64_t now = MonotonicNs();
+    std::lock_guard<std::mutex> lock(mutex);
+    there.emplace(c.source_stamp_ns(), c.stamp_ns());
+    back.emplace(c.source_stamp_ns(), now);
+  };
+  std::unique_ptr<rt::Node> node;
+  std::unique_ptr<rt::Publisher<msg::FlowStatePubSubType>> pub;
+  std::unique_ptr<rt::Subscription<msg::CommandPubSubType>> sub;
+  std::unique_ptr<MinimalPair> pair;
+  msg::Command pong;
+  if (reference) {
+    pair = std::make_unique<MinimalPair>(
+        domain, vehicle, new msg::FlowStatePubSubType(), rt::topic::kFlowState,
+        new msg::CommandPubSubType(), rt::topic::kControlCommand, &pong,
+        [&](const void* sample) { on_pong(*static_cast<const msg::Command*>(sample)); });
+  } else {
+    node = std::make_unique<rt::Node>("hop_bench", BenchNodeOptions(vehicle, domain, profile));
+    pub = node->Advertise<msg::FlowStatePubSubType>(rt::topic::kFlowState);
+    sub = node->Subscribe<msg::CommandPubSubType>(
+        rt::topic::kControlCommand,
+        [&](const msg::Command& c, const rt::SampleMeta&) { on_pong(c); });
+  }
+  bool up = false;
+  if (reference) {
+    for (int i = 0; i < 600 && !up; ++i) {
+      up = pair->Matched();
+      if (!up) std::this_thread::sleep_for(std::chrono::milliseconds(50));
+    }
+  } else {
+    up = pub->WaitForReaders(1, 30.0) && sub->WaitForWriters(1, 30.0);
+  }
+  if (!up) {
     state.SkipWithError("echo did not come up");
     return;
   }
@@ -641,7 +809,11 @@ void BM_HopLatency(benchmark::State& state, const std::string& profile) {
       msg::FlowState s;
       const std::int64_t stamp = MonotonicNs();
       s.source_stamp_ns(stamp);
-      pub->Publish(s);
+      if (reference) {
+        pair->Write(&s);
+      } else {
+        pub->Publish(s);
+      }
       if (i >= 90) sent.push_back(stamp);  // after 1 s of warm-up
     }
     std::this_thread::sleep_for(std::chrono::milliseconds(100));
@@ -656,19 +828,17 @@ void BM_HopLatency(benchmark::State& state, const std::string& profile) {
   state.counters["back_p50_us"] = way_back.p50_us;
   state.counters["back_p99_us"] = way_back.p99_us;
   state.counters["missing"] = static_cast<double>(sent.size() - way_back.count);
+  if (reference) {
+    g_reference_hop = {true, way_there.p50_us, way_there.p99_us, way_back.p50_us,
+                       way_back.p99_us};
+  } else if (g_reference_hop.measured) {
+    const auto ratio = [](double value, double of) { return of > 0.0 ? value / of : 0.0; };
+    state.counters["there_p50_ratio"] = ratio(way_there.p50_us, g_reference_hop.there_p50_us);
+    state.counters["there_p99_ratio"] = ratio(way_there.p99_us, g_reference_hop.there_p99_us);
+    state.counters["back_p50_ratio"] = ratio(way_back.p50_us, g_reference_hop.back_p50_us);
+    state.counters["back_p99_ratio"] = ratio(way_back.p99_us, g_reference_hop.back_p99_us);
+  }
 }
-
-// Puts the calling thread back on the CPUs it had when this was made.
-class AffinityRestorer {
- public:
-  AffinityRestorer() { sched_getaffinity(0, sizeof set_, &set_); }
-  ~AffinityRestorer() { sched_setaffinity(0, sizeof set_, &set_); }
-  AffinityRestorer(const AffinityRestorer&) = delete;
-  AffinityRestorer& operator=(const AffinityRestorer&) = delete;
-
- private:
-  cpu_set_t set_{};
-};
 
 // One process wakes another through a pipe, kFps times a second, and the other reports how long
 // the wake-up took (the parent's stamp travels in the pipe). The forked child makes only
@@ -868,7 +1038,7 @@ void RegisterCases() {
   const auto once = [](benchmark::internal::Benchmark* b) {
     b->Iterations(1)->Unit(benchmark::kSecond)->UseRealTime();
   };
-  for (const char* profile : {"shm", "shm_udp", "udp"}) {
+  for (const char* profile : {"reference", "shm", "shm_udp", "udp"}) {
     once(benchmark::RegisterBenchmark((std::string("BM_HopLatency/") + profile).c_str(),
                                       BM_HopLatency, std::string(profile)));
   }
@@ -881,6 +1051,7 @@ void RegisterCases() {
   once(benchmark::RegisterBenchmark("BM_RunGaps/one_core", BM_RunGaps));
   const std::pair<const char*, PipelineCase> pipelines[] = {
       {"shm/one_core", {"shm", true, false}},
+      {"shm/composed", {"shm", true, false, false, true}},
       {"shm/any_core", {"shm", false, false}},
       {"shm_udp/one_core", {"shm_udp", true, false}},
       {"udp/one_core", {"udp", true, false}},
@@ -898,7 +1069,9 @@ void RegisterCases() {
 int main(int argc, char** argv) {
   rt::InstallShutdownHandling();
   if (argc == 5 && std::string(argv[1]) == "--echo") {
-    return RunEcho(argv[2], argv[3], static_cast<unsigned>(std::stoul(argv[4])));
+    const auto domain = static_cast<unsigned>(std::stoul(argv[4]));
+    if (std::string(argv[2]) == "reference") return RunReferenceEcho(argv[3], domain);
+    return RunEcho(argv[2], argv[3], domain);
   }
   RegisterCases();
   benchmark::Initialize(&argc, argv);
