@@ -36,7 +36,8 @@
 // BM_HopLatency/<profile>: one DDS hop between two processes through FlowINDI's runtime, nothing
 // else running (the floor under each of the pipeline's hops), both on the host's last CPU.
 // BM_HopLatency/reference: the same hop between a minimal Fast DDS writer and listener pair
-// (default QoS, best effort both ways, the shm profile's transport: shared memory only), made
+// (default QoS, best effort both ways, keep last 1, the shm profile's transport: shared memory
+// only, no data-sharing, as FlowINDI's flow and command topics), made
 // with Fast DDS's API alone. It runs first; every hop case reports its figures as a ratio of the
 // reference's in the same run (there_p50_ratio, there_p99_ratio, back_...).
 //
@@ -653,8 +654,9 @@ int RunEcho(const std::string& profile, const std::string& vehicle, unsigned dom
 }
 
 // The reference hop: a minimal Fast DDS writer and listener pair, on Fast DDS's API alone.
-// Default QoS but best effort and keep last 1, shared-memory transport only (as the shm
-// profile); a ping of the flow/state type one way, a pong of the command type back.
+// Default QoS but best effort, keep last 1 and no data-sharing, the shared-memory transport
+// only (as the shm profile); a ping of the flow/state type one way, a pong of the command type
+// back.
 namespace dds = eprosima::fastdds::dds;
 
 class MinimalPair final : public dds::DataReaderListener {
@@ -679,9 +681,11 @@ class MinimalPair final : public dds::DataReaderListener {
     dds::DataWriterQos wq = dds::DATAWRITER_QOS_DEFAULT;
     wq.reliability().kind = dds::BEST_EFFORT_RELIABILITY_QOS;
     wq.history().depth = 1;
+    wq.data_sharing().off();  // through the SHM transport, as FlowINDI's flow and command topics
     dds::DataReaderQos rq = dds::DATAREADER_QOS_DEFAULT;
     rq.reliability().kind = dds::BEST_EFFORT_RELIABILITY_QOS;
     rq.history().depth = 1;
+    rq.data_sharing().off();
     writer_ = participant_->create_publisher(dds::PUBLISHER_QOS_DEFAULT)
                   ->create_datawriter(out, wq);
     reader_ = participant_->create_subscriber(dds::SUBSCRIBER_QOS_DEFAULT)
