@@ -1,6 +1,7 @@
 // Nodes composed in one process (a ProcessBus): one participant, samples handed over in process
 // without serialization or copy, and the same topics for a node outside the bus.
 #include <atomic>
+#include <chrono>
 #include <mutex>
 #include <stdexcept>
 #include <thread>
@@ -64,12 +65,15 @@ TEST(Composition, PassesSamplesInProcessOnceAndStillPublishesThemOnDds) {
   auto pub = estimator.Advertise<msg::FlowStatePubSubType>(topic::kFlowState);
   ASSERT_TRUE(pub->WaitForReaders(2, 10.0));
   ASSERT_TRUE(detail::WaitFor([&] { return pub->remote_readers() == 1; }, 10.0));
+  ASSERT_TRUE(recorder_sub->WaitForWriters(1, 10.0));
 
-  // WHEN the estimator publishes 20 flow states
+  // WHEN the estimator publishes 20 flow states, one every 5 ms (best effort, keep last 4: a
+  // burst could overrun the recorder's history)
   std::vector<msg::FlowState> sent(20);
   for (std::size_t i = 0; i < sent.size(); ++i) {
     sent[i].source_stamp_ns(static_cast<std::int64_t>(1000 + i));
     ASSERT_TRUE(pub->Publish(sent[i]));
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
   }
 
   // THEN the controller got each once, at once, as the very object published, on the
