@@ -46,8 +46,9 @@ TEST(IncompatibleQos, TheControllerLogsAndCountsEachRefusedMatch) {
   CapturedOutput controller_out;
   rt::ProcessSpec spec;
   spec.executable = Binary("flowindi_controller");
-  spec.args = {"--config", SourceDir() + "/deploy/config/controller_paper_ideal.pbtxt",
-               "--vehicle", vehicle, "--domain", std::to_string(UniqueDomain())};
+  spec.args = {"--config",  SourceDir() + "/deploy/config/controller_paper_ideal.pbtxt",
+               "--vehicle", vehicle,
+               "--domain",  std::to_string(UniqueDomain())};
   rt::Subprocess controller(spec, controller_out.Handler());
   rt::Node client("client", options);
   std::atomic<std::uint32_t> counted{0};
@@ -67,11 +68,15 @@ TEST(IncompatibleQos, TheControllerLogsAndCountsEachRefusedMatch) {
   volatile_qos.durability().kind = dds::VOLATILE_DURABILITY_QOS;
   dds::DataWriter* volatile_writer = p.publisher()->create_datawriter(setpoint_topic, volatile_qos);
   ASSERT_NE(volatile_writer, nullptr);
+  // One at a time: Fast DDS does not say which endpoint a refusal was about, the node names the
+  // one it discovered last on the topic, so each is refused before the next one appears.
+  ASSERT_TRUE(WaitUntil([&] { return counted.load() >= 1; }, 20.0)) << controller_out.Get();
   dds::DataWriterQos best_effort_qos = p.WriterQos(rt::SettingsOf(rt::QosPreset::kSetpoint));
   best_effort_qos.reliability().kind = dds::BEST_EFFORT_RELIABILITY_QOS;
   dds::DataWriter* best_effort_writer =
       p.publisher()->create_datawriter(setpoint_topic, best_effort_qos);
   ASSERT_NE(best_effort_writer, nullptr);
+  ASSERT_TRUE(WaitUntil([&] { return counted.load() >= 2; }, 20.0)) << controller_out.Get();
   dds::Topic* command_topic =
       p.GetTopic(client.DdsTopic(rt::topic::kControlCommand), new msg::CommandPubSubType());
   dds::DataReaderQos impatient = p.ReaderQos(rt::SettingsOf(rt::QosPreset::kCommand));
@@ -80,8 +85,8 @@ TEST(IncompatibleQos, TheControllerLogsAndCountsEachRefusedMatch) {
   ASSERT_NE(impatient_reader, nullptr);
 
   // THEN the controller's health counts three refused matches
-  EXPECT_TRUE(WaitUntil([&] { return counted.load() >= 3; }, 20.0))
-      << counted.load() << "\n" << controller_out.Get();
+  EXPECT_TRUE(WaitUntil([&] { return counted.load() >= 3; }, 20.0)) << counted.load() << "\n"
+                                                                    << controller_out.Get();
   // AND its log names each policy, the direction and the remote endpoint
   const std::string log = controller_out.Get();
   const std::string setpoint = client.DdsTopic(rt::topic::kControlSetpoint);
@@ -90,8 +95,7 @@ TEST(IncompatibleQos, TheControllerLogsAndCountsEachRefusedMatch) {
             std::string::npos)
       << log;
   EXPECT_NE(log.find("incompatible_qos direction=requested topic=" + setpoint +
-                     " policy=RELIABILITY remote_writer=" +
-                     GuidText(best_effort_writer->guid())),
+                     " policy=RELIABILITY remote_writer=" + GuidText(best_effort_writer->guid())),
             std::string::npos)
       << log;
   EXPECT_NE(log.find("incompatible_qos direction=offered topic=" +
