@@ -232,7 +232,8 @@ const FlowEstimate& FlowEstimator::Step(const FlowMeasurement& m) noexcept {
   Eigen::Vector3d input = m.flow_radps;
   std::array<bool, 3> measured = {true, true, true};
   if (params_.gate.enabled) {
-    const double residual = input(2) - Predicted(dt_s)(2);
+    const double predicted_z = Predicted(dt_s)(2);
+    const double residual = input(2) - predicted_z;
     const double limit = params_.gate.max_jump_radps + params_.gate.max_rate_radps2 * dt_s;
     const bool rejected = std::abs(residual) > limit;
     rejected_above_ = (rejected_above_ << 1) | (rejected && residual > 0.0 ? 1u : 0u);
@@ -251,7 +252,7 @@ const FlowEstimate& FlowEstimator::Step(const FlowMeasurement& m) noexcept {
         valid_since_restart_ = 0;
         ++out.restart_count;
       } else {
-        input(2) = Predicted(dt_s)(2);
+        input(2) = predicted_z;
         measured[2] = false;
       }
     }
