@@ -103,6 +103,9 @@ constexpr Primitive kPrimitives[] = {
 
 namespace {
 
+// The most elements an array (the product of its sizes) or a bounded sequence may declare.
+constexpr std::int64_t kMaxElements = std::int64_t{1} << 30;
+
 class Parser {
  public:
   Parser(std::vector<Token> tokens, std::string_view file,
@@ -182,18 +185,26 @@ class Parser {
     Expect(";");
   }
 
+  // Integer constant expressions: + - * and parentheses, in 64 bits. A result that does not fit
+  // is an error of the IDL text, not a wrapped value.
   std::int64_t Expression() {
     std::int64_t value = Term();
     while (Peek() == "+" || Peek() == "-") {
       const bool plus = Take() == "+";
       const std::int64_t rhs = Term();
-      value = plus ? value + rhs : value - rhs;
+      const bool overflow = plus ? __builtin_add_overflow(value, rhs, &value)
+                                 : __builtin_sub_overflow(value, rhs, &value);
+      if (overflow) Fail("integer expression overflows 64 bits");
     }
     return value;
   }
   std::int64_t Term() {
     std::int64_t value = Factor();
-    while (Accept("*")) value *= Factor();
+    while (Accept("*")) {
+      if (__builtin_mul_overflow(value, Factor(), &value)) {
+        Fail("integer expression overflows 64 bits");
+      }
+    }
     return value;
   }
   std::int64_t Factor() {
@@ -202,7 +213,13 @@ class Parser {
       Expect(")");
       return value;
     }
-    if (Accept("-")) return -Factor();
+    if (Accept("-")) {
+      std::int64_t value = 0;
+      if (__builtin_sub_overflow(std::int64_t{0}, Factor(), &value)) {
+        Fail("integer expression overflows 64 bits");
+      }
+      return value;
+    }
     const std::string token = Take();
     if (std::isdigit(static_cast<unsigned char>(token[0])) != 0) {
       std::int64_t value = 0;
@@ -233,7 +250,11 @@ class Parser {
       field->kind = element.kind;
       field->nested = element.nested;
       field->is_sequence = true;
-      if (Accept(",")) field->sequence_bound = static_cast<std::uint32_t>(Expression());
+      if (Accept(",")) {
+        const std::int64_t bound = Expression();
+        if (bound <= 0 || bound > kMaxElements) Fail("bad sequence bound");
+        field->sequence_bound = static_cast<std::uint32_t>(bound);
+      }
       Expect(">");
       return;
     }
@@ -289,8 +310,11 @@ class Parser {
         field.name = Take();
         while (Accept("[")) {
           const std::int64_t dim = Expression();
-          if (dim <= 0 || dim > (1 << 30)) Fail("bad array size of '" + field.name + "'");
+          if (dim <= 0 || dim > kMaxElements) Fail("bad array size of '" + field.name + "'");
           field.dims.push_back(static_cast<std::uint32_t>(dim));
+          if (field.element_count() > kMaxElements) {
+            Fail("array '" + field.name + "' has more than 2^30 elements");
+          }
           Expect("]");
         }
         schema->fields.push_back(std::move(field));

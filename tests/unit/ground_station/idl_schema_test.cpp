@@ -89,6 +89,39 @@ TEST(IdlSchema, UnsupportedIdlIsRejectedWithItsLine) {
   }
 }
 
+// The error one IDL text gives, or "" if it parses.
+std::string ParseError(const std::string& text) {
+  gs::IdlSchema schema;
+  try {
+    schema.Parse(text, "c.idl");
+  } catch (const std::invalid_argument& error) {
+    return error.what();
+  }
+  return "";
+}
+
+TEST(IdlSchema, ConstantsThatOverflowSixtyFourBitsAreErrorsNotWrappedValues) {
+  // GIVEN constant expressions whose value does not fit an int64 (the fuzzer's first finding was
+  // the product), WHEN parsed, THEN each is refused at its line instead of wrapping.
+  EXPECT_EQ(ParseError("const long long A = 131111111*1111111111111111111;\n"),
+            "c.idl:1: integer expression overflows 64 bits");
+  EXPECT_EQ(ParseError("\nconst long long A = 9223372036854775807 + 1;\n"),
+            "c.idl:2: integer expression overflows 64 bits");
+  EXPECT_EQ(ParseError("const long long A = -(-9223372036854775807 - 1);\n"),
+            "c.idl:1: integer expression overflows 64 bits");
+  // The largest values still parse, and arrays sized by constants keep working.
+  EXPECT_EQ(ParseError("const long long A = -9223372036854775807 - 1;\n"
+                       "const long N = 3 * (2 + 1);\nstruct S { double m[N]; };\n"),
+            "");
+}
+
+TEST(IdlSchema, ArraysAndSequencesBeyondTwoToTheThirtyElementsAreRefused) {
+  EXPECT_EQ(ParseError("struct S {\n long x[65536][65536];\n};\n"),
+            "c.idl:2: array 'x' has more than 2^30 elements");
+  EXPECT_EQ(ParseError("struct S { sequence<long, -1> x; };\n"), "c.idl:1: bad sequence bound");
+  EXPECT_EQ(ParseError("struct S { long x[32768][32768]; };\n"), "");
+}
+
 TEST(CdrTableDecoder, DecodesFlowStateAsWritten) {
   // GIVEN a FlowState with distinctive values in every kind of field
   msgs::FlowState s;
