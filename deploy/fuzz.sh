@@ -6,11 +6,14 @@
 set -euo pipefail
 usage() {
   cat <<'TXT'
-Usage: deploy/fuzz.sh [--seconds N | --runs N] [--jobs N] [target...]
+Usage: deploy/fuzz.sh [--seconds N | --runs N] [--seed N] [--jobs N] [target...]
 
 Targets: pprzlink px4_msgs config flog idl_schema cdr console (default: all).
   --seconds N  fuzz each target for N seconds (default 60: the CI step)
   --runs N     fuzz each target for N executions instead (the long runs: --runs 10000000)
+  --seed N     libFuzzer's random seed (default 1). With --runs, a fixed seed makes the run
+               repeatable: CI fuzzes `--runs 400000` with the default seed, so a red CI run is
+               the code's doing, not the draw's. --seed 0 draws a new seed (long runs: new paths)
   --jobs N     parallel fuzzing processes per target (libFuzzer -fork=N; default 1)
 New inputs found go to build-fuzz/corpus/<target>/ (not into the committed seeds). Per target
 the executions and the corpus size are printed, and summarised in build-fuzz/fuzz_summary.txt.
@@ -19,6 +22,7 @@ TXT
 all_targets=(pprzlink px4_msgs config flog idl_schema cdr console)
 seconds=60
 runs=""
+seed=1
 jobs=1
 targets=()
 while [[ $# -gt 0 ]]; do
@@ -26,6 +30,7 @@ while [[ $# -gt 0 ]]; do
     -h|--help) usage; exit 0 ;;
     --seconds) seconds="${2:?--seconds needs a value}"; shift 2 ;;
     --runs) runs="${2:?--runs needs a value}"; shift 2 ;;
+    --seed) seed="${2:?--seed needs a value}"; shift 2 ;;
     --jobs) jobs="${2:?--jobs needs a value}"; shift 2 ;;
     -*) echo "fuzz.sh: unknown option '$1'" >&2; usage >&2; exit 2 ;;
     *)
@@ -48,6 +53,7 @@ cmake --build "$build" --target flowindi_fuzzers -j "${FLOWINDI_JOBS:-$(nproc)}"
 
 limit=(-max_total_time="$seconds")
 [[ -z "$runs" ]] || limit=(-runs="$runs")
+limit+=(-seed="$seed")
 summary="$build/fuzz_summary.txt"
 : > "$summary"
 failed=0
@@ -58,7 +64,7 @@ for t in "${targets[@]}"; do
   inputs=("$work" "$root/tests/fuzz/corpus/$t")
   [[ -d "$root/tests/fuzz/regressions/$t" ]] && inputs+=("$root/tests/fuzz/regressions/$t")
   log="$build/fuzz_$t.log"
-  echo "== fuzzing $t (${runs:+$runs runs}${runs:-$seconds s})"
+  echo "== fuzzing $t (${runs:+$runs runs}${runs:+, }${runs:-$seconds s, }seed $seed)"
   # Leaks are reported by the sanitizer builds' tests; here a crash or a UB report is the finding.
   parallel=()
   [[ "$jobs" == 1 ]] || parallel=(-fork="$jobs")
