@@ -81,10 +81,11 @@ for ((i = 1; i <= landings && stop == 0; ++i)); do
   while kill -0 "$launcher" 2>/dev/null; do
     for pid in $(pgrep -f -- "--vehicle $vehicle" || true); do
       [[ -r /proc/$pid/status ]] || continue
-      name=$(tr '\0' ' ' < "/proc/$pid/cmdline" 2>/dev/null | awk '{n = $1; sub(".*/", "", n); print n}')
+      # A process of the flight may end between two reads: each read may come back empty.
+      name=$( (tr '\0' ' ' < "/proc/$pid/cmdline") 2>/dev/null | awk '{n = $1; sub(".*/", "", n); print n}' || true)
       rss=$(awk '/^VmRSS/ {print $2}' "/proc/$pid/status" 2>/dev/null || echo 0)
       threads=$(awk '/^Threads/ {print $2}' "/proc/$pid/status" 2>/dev/null || echo 0)
-      fds=$(ls "/proc/$pid/fd" 2>/dev/null | wc -l)
+      fds=$(ls "/proc/$pid/fd" 2>/dev/null | wc -l || true)
       [[ -n "$name" ]] && echo "$name ${rss:-0} $fds ${threads:-0}" >> "$samples"
       shm_files_of "$pid" >> "$seen"
     done
