@@ -3,3 +3,11 @@ flowindi_add_test(faults_recorder_kill_test LABEL faults EXTRA_LABELS integratio
   SOURCES recorder_kill_test.cpp
   DEPS flowindi_gs_log flowindi_test_support TIMEOUT 120)
 add_dependencies(faults_recorder_kill_test flowindi_recorder flowindi_gs_traffic)
+
+# The vision, the estimator and the console killed (SIGKILL) in a lockstep landing (minutes each).
+flowindi_add_test(faults_pipeline_kill_test LABEL faults EXTRA_LABELS integration simulation
+  SOURCES pipeline_kill_test.cpp
+  DEPS flowindi_test_support TIMEOUT 1500)
+add_dependencies(faults_pipeline_kill_test flowindi_launch flowindi_simulation flowindi_vision
+  flowindi_estimator flowindi_controller flowindi_recorder flowindi_console flowindi_log_export
+  flowindi_share)
