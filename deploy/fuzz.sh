@@ -64,7 +64,8 @@ for t in "${targets[@]}"; do
   inputs=("$work" "$root/tests/fuzz/corpus/$t")
   [[ -d "$root/tests/fuzz/regressions/$t" ]] && inputs+=("$root/tests/fuzz/regressions/$t")
   log="$build/fuzz_$t.log"
-  echo "== fuzzing $t (${runs:+$runs runs}${runs:+, }${runs:-$seconds s, }seed $seed)"
+  if [[ -n "$runs" ]]; then bound="$runs runs"; else bound="$seconds s"; fi
+  echo "== fuzzing $t ($bound, seed $seed)"
   # Leaks are reported by the sanitizer builds' tests; here a crash or a UB report is the finding.
   parallel=()
   [[ "$jobs" == 1 ]] || parallel=(-fork="$jobs")
