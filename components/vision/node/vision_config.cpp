@@ -54,9 +54,17 @@ VisionParams ToParams(const flowindi::config::VisionConfig& config) {
   p.divergence.weighting = v.weighting() == flowindi::config::VisionDivergence::UNIFORM
                                ? PairWeighting::kUniform
                                : PairWeighting::kLengthSquared;
-  p.divergence.fit = v.fit() == flowindi::config::VisionDivergence::PAIRS
-                        ? DivergenceFit::kPairs
-                        : DivergenceFit::kRobustSimilarity;
+  switch (v.fit()) {
+    case flowindi::config::VisionDivergence::PAIRS:
+      p.divergence.fit = DivergenceFit::kPairs;
+      break;
+    case flowindi::config::VisionDivergence::ROBUST_AFFINE:
+      p.divergence.fit = DivergenceFit::kRobustAffine;
+      break;
+    default:
+      p.divergence.fit = DivergenceFit::kRobustSimilarity;
+      break;
+  }
   p.divergence.robust_threshold = v.robust_threshold();
   p.divergence.min_pairs = v.min_pairs();
   p.divergence.sample_seed = v.sample_seed();

@@ -5,6 +5,7 @@
 #include <limits>
 
 #include <Eigen/Cholesky>
+#include <Eigen/LU>
 
 namespace flowindi::vision {
 namespace {
@@ -66,17 +67,85 @@ SizeDivergence::Result SizeDivergence::RobustSimilarity(const Eigen::Vector2d* p
       const Eigen::Vector2d fitted(a * dp.x() - b * dp.y(), b * dp.x() + a * dp.y());
       residuals_[i] = (current[i] - q_mean - fitted).norm();
     }
-    sorted_.assign(residuals_.begin(), residuals_.end());
-    const auto middle = sorted_.begin() + static_cast<std::ptrdiff_t>(n / 2);
-    std::nth_element(sorted_.begin(), middle, sorted_.end());
-    const double c = params_.robust_threshold * *middle;
-    for (std::size_t i = 0; i < n; ++i) {
-      corner_weights_[i] = residuals_[i] <= c ? 1.0 : c / residuals_[i];
-    }
+    Reweight(n);
   }
   result.divergence_radps = (1.0 - scale) / dt_s;
   result.pairs = static_cast<std::uint32_t>(n * (n - 1) / 2);
   result.ok = result.pairs >= params_.min_pairs;
+  return result;
+}
+
+void SizeDivergence::Reweight(std::size_t n) noexcept {
+  sorted_.assign(residuals_.begin(), residuals_.begin() + static_cast<std::ptrdiff_t>(n));
+  const auto middle = sorted_.begin() + static_cast<std::ptrdiff_t>(n / 2);
+  std::nth_element(sorted_.begin(), middle, sorted_.end());
+  const double c = params_.robust_threshold * *middle;
+  for (std::size_t i = 0; i < n; ++i) {
+    corner_weights_[i] = residuals_[i] <= c ? 1.0 : c / residuals_[i];
+  }
+}
+
+double SizeDivergence::CompensationShare(const Eigen::Vector2d& motion,
+                                         double dt_s) const noexcept {
+  return params_.slope_compensation *
+         std::min(1.0, motion.norm() / dt_s / params_.slope_full_flow_radps);
+}
+
+SizeDivergence::Result SizeDivergence::RobustAffine(const Eigen::Vector2d* previous,
+                                                    const Eigen::Vector2d* current,
+                                                    std::size_t n, double dt_s) noexcept {
+  Result result;
+  if (n < 3) return result;
+  corner_weights_.assign(n, 1.0);
+  residuals_.resize(n);
+  Eigen::Matrix2d m = Eigen::Matrix2d::Identity();
+  Eigen::Vector2d p_mean, q_mean;
+  constexpr int kIterations = 4;
+  for (int iteration = 0; iteration < kIterations; ++iteration) {
+    double w_sum = 0.0;
+    p_mean.setZero();
+    q_mean.setZero();
+    for (std::size_t i = 0; i < n; ++i) {
+      w_sum += corner_weights_[i];
+      p_mean += corner_weights_[i] * previous[i];
+      q_mean += corner_weights_[i] * current[i];
+    }
+    p_mean /= w_sum;
+    q_mean /= w_sum;
+    // current - q_mean = M (previous - p_mean): M = S_qp S_pp^-1.
+    Eigen::Matrix2d s_pp = Eigen::Matrix2d::Zero(), s_qp = Eigen::Matrix2d::Zero();
+    for (std::size_t i = 0; i < n; ++i) {
+      const Eigen::Vector2d dp = previous[i] - p_mean, dq = current[i] - q_mean;
+      s_pp.noalias() += corner_weights_[i] * dp * dp.transpose();
+      s_qp.noalias() += corner_weights_[i] * dq * dp.transpose();
+    }
+    // Corners (nearly) on a line leave the map across it unknown.
+    const double trace = s_pp.trace();
+    if (!(trace > 0.0) || !(s_pp.determinant() > 1e-4 * trace * trace)) return result;
+    m = s_qp * s_pp.inverse();
+    if (iteration + 1 == kIterations) break;
+    for (std::size_t i = 0; i < n; ++i) {
+      residuals_[i] = (current[i] - q_mean - m * (previous[i] - p_mean)).norm();
+    }
+    Reweight(n);
+  }
+  const double det = m.determinant();
+  if (!(det > 0.0)) return result;  // a map that flips the image is no frame-to-frame motion
+  result.divergence_radps = (1.0 - std::sqrt(det)) / dt_s;
+  result.pairs = static_cast<std::uint32_t>(n * (n - 1) / 2);
+  result.ok = result.pairs >= params_.min_pairs;
+  const Eigen::Vector2d motion = q_mean - p_mean;
+  const double share = params_.slope_compensation > 0.0 && motion.norm() > 0.0
+                           ? CompensationShare(motion, dt_s)
+                           : 0.0;
+  if (result.ok && share > 0.0) {
+    const Eigen::Vector2d along = motion.normalized();
+    const Eigen::Vector2d across(-along.y(), along.x());
+    const Eigen::Matrix2d g = m - Eigen::Matrix2d::Identity();
+    const double corrected = along.dot(g * along) - 2.0 * across.dot(g * across);
+    result.divergence_radps += share * (corrected / dt_s - result.divergence_radps);
+    result.compensation = share;
+  }
   return result;
 }
 
@@ -113,6 +182,7 @@ SizeDivergence::Result SizeDivergence::Compute(const Eigen::Vector2d* previous,
   n = std::min<std::size_t>(n, max_points_);
   if (n < 2 || !(dt_s > 0.0)) return result;
   if (params_.fit == DivergenceFit::kRobustSimilarity) return RobustSimilarity(previous, current, n, dt_s);
+  if (params_.fit == DivergenceFit::kRobustAffine) return RobustAffine(previous, current, n, dt_s);
   const bool directions = params_.slope_compensation > 0.0;
   const bool weighted = params_.weighting == PairWeighting::kLengthSquared &&
                         params_.statistic == FlowStatistic::kMean;
@@ -168,8 +238,7 @@ SizeDivergence::Result SizeDivergence::Compute(const Eigen::Vector2d* previous,
     Eigen::Vector2d motion = Eigen::Vector2d::Zero();
     for (std::size_t i = 0; i < n; ++i) motion += current[i] - previous[i];
     motion /= static_cast<double>(n);
-    const double share = params_.slope_compensation *
-                         std::min(1.0, motion.norm() / dt_s / params_.slope_full_flow_radps);
+    const double share = CompensationShare(motion, dt_s);
     const double corrected = share > 0.0 ? SlopeCorrected(motion) : 0.0;
     if (std::isfinite(corrected)) {
       result.divergence_radps += share * (corrected / dt_s - result.divergence_radps);

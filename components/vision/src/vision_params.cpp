@@ -81,19 +81,21 @@ void VisionParams::Validate() const {
       divergence.weighting != PairWeighting::kLengthSquared) {
     throw std::invalid_argument("divergence.weighting must be UNIFORM or LENGTH_SQUARED");
   }
-  if (divergence.fit != DivergenceFit::kPairs && divergence.fit != DivergenceFit::kRobustSimilarity) {
-    throw std::invalid_argument("divergence.fit must be PAIRS or ROBUST_SIMILARITY");
+  if (divergence.fit != DivergenceFit::kPairs && divergence.fit != DivergenceFit::kRobustSimilarity &&
+      divergence.fit != DivergenceFit::kRobustAffine) {
+    throw std::invalid_argument("divergence.fit must be PAIRS, ROBUST_SIMILARITY or ROBUST_AFFINE");
   }
   RequireRange("divergence.robust_threshold", divergence.robust_threshold, 1.0, 10.0);
   RequireRange<std::uint32_t>("divergence.min_pairs", divergence.min_pairs, 1, 100000);
   RequireRange("divergence.slope_compensation", divergence.slope_compensation, 0.0, 1.0);
   RequireRange("divergence.slope_full_flow_radps", divergence.slope_full_flow_radps, 0.01, 10.0);
-  if (divergence.slope_compensation > 0.0 && divergence.fit != DivergenceFit::kPairs) {
+  if (divergence.slope_compensation > 0.0 && divergence.fit == DivergenceFit::kRobustSimilarity) {
     throw std::invalid_argument(
-        "divergence.slope_compensation needs divergence.fit PAIRS (it fits the pairs' change of "
-        "length against their direction)");
+        "divergence.slope_compensation needs divergence.fit ROBUST_AFFINE or PAIRS (a similarity "
+        "scales alike in every direction, so it has no slope term to correct)");
   }
-  if (divergence.slope_compensation > 0.0 && divergence.statistic != FlowStatistic::kMean) {
+  if (divergence.slope_compensation > 0.0 && divergence.fit == DivergenceFit::kPairs &&
+      divergence.statistic != FlowStatistic::kMean) {
     throw std::invalid_argument(
         "divergence.slope_compensation needs divergence.statistic MEAN (it is a least-squares "
         "fit over the pairs)");

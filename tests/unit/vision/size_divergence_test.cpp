@@ -267,10 +267,79 @@ TEST(SizeDivergence, TheCorrectionFadesOutWithTheLateralFlow) {
   EXPECT_NEAR(hover.divergence_radps, 0.0, 1e-12);
 }
 
+VisionParams::Divergence Affine() {
+  VisionParams::Divergence params;
+  params.fit = DivergenceFit::kRobustAffine;
+  params.slope_compensation = 1.0;
+  return params;
+}
+
+TEST(SizeDivergence, TheRobustAffineFitCorrectsTheSlopeAsThePairsDo) {
+  // GIVEN the flights over a surface rising ahead, sideways, obliquely, and over flat ground
+  for (const Eigen::Vector3d& normal :
+       {Eigen::Vector3d(0.0, 0.3, 1.0), Eigen::Vector3d(0.3, 0.0, 1.0),
+        Eigen::Vector3d(0.2, -0.25, 1.0), Eigen::Vector3d(0.0, 0.0, 1.0)}) {
+    const PlaneFrames p = OverPlane(25, normal, 1.0 / normal.norm(),
+                                    Eigen::Vector3d(0.0, 0.8, 0.1), 16);
+    // WHEN the robust affine fit measures the divergence with the correction
+    const SizeDivergence::Result affine = Compute(Affine(), p.frames);
+    // THEN it gives the truth, as the corrected pairs do
+    ASSERT_TRUE(affine.ok) << normal.transpose();
+    EXPECT_EQ(affine.compensation, 1.0);
+    EXPECT_NEAR(affine.divergence_radps, p.true_divergence_radps, 0.01) << normal.transpose();
+    EXPECT_NEAR(affine.divergence_radps, Compute(Compensated(), p.frames).divergence_radps, 0.01);
+  }
+  // AND without the correction it is the size divergence (the similarity's, on flat ground)
+  VisionParams::Divergence plain = Affine();
+  plain.slope_compensation = 0.0;
+  const PlaneFrames flat = OverPlane(25, Eigen::Vector3d(0.0, 0.0, 1.0), 1.0,
+                                     Eigen::Vector3d(0.3, 0.8, 0.1), 17);
+  EXPECT_NEAR(Compute(plain, flat.frames).divergence_radps,
+              Compute(VisionParams::Divergence(), flat.frames).divergence_radps, 1e-4);
+  EXPECT_EQ(Compute(plain, flat.frames).compensation, 0.0);
+}
+
+TEST(SizeDivergence, OneCornerTrackedWrongBreaksThePairsCorrectionButNotTheRobustAffineOne) {
+  // GIVEN 25 corners over the rising surface, 0.05 px of tracking noise, and one corner tracked
+  // 20 px off (as a top-up corner over the undulating terrain was, at 0.3 m, seed 31)
+  const double slope = 0.3;
+  PlaneFrames p = OverPlane(25, Eigen::Vector3d(0.0, slope, 1.0),
+                            1.0 / std::sqrt(1.0 + slope * slope),
+                            Eigen::Vector3d(0.0, 0.8, 0.1), 18);
+  std::mt19937 rng(19);
+  std::normal_distribution<double> noise(0.0, 0.05 / 307.0);
+  for (Eigen::Vector2d& q : p.frames.current) q += Eigen::Vector2d(noise(rng), noise(rng));
+  p.frames.current[20] += Eigen::Vector2d(6.0 / 307.0, 19.0 / 307.0);
+  // WHEN both corrected fits measure it
+  const double pairs_error =
+      Compute(Compensated(), p.frames).divergence_radps - p.true_divergence_radps;
+  const double affine_error =
+      Compute(Affine(), p.frames).divergence_radps - p.true_divergence_radps;
+  std::printf("[ figures ] slope 0.3, one corner 20 px off: corrected pairs' error %+.3f, "
+              "robust affine's %+.3f 1/s\n",
+              pairs_error, affine_error);
+  // THEN the pairs' correction is off by more than 1 rad/s, the robust affine one by < 0.05
+  EXPECT_GT(std::abs(pairs_error), 1.0);
+  EXPECT_LT(std::abs(affine_error), 0.05);
+}
+
+TEST(SizeDivergence, TheRobustAffineFitNeedsCornersThatSpanTheImage) {
+  // GIVEN corners all on one line, and too few corners
+  Frames line = Approach(10, 1.0, 0.99, 0.0, 20);
+  for (auto* v : {&line.previous, &line.current}) {
+    for (Eigen::Vector2d& q : *v) q.y() = 0.5 * q.x();
+  }
+  // THEN there is no divergence from them
+  EXPECT_FALSE(Compute(Affine(), line).ok);
+  EXPECT_FALSE(Compute(Affine(), Approach(2, 1.0, 0.99, 0.0, 21)).ok);
+}
+
 TEST(SizeDivergence, SlopeCompensationNeedsTheMeanOverPairs) {
   VisionParams params;
   params.divergence.slope_compensation = 1.0;
   EXPECT_THROW(params.Validate(), std::invalid_argument);  // the default robust fit
+  params.divergence.fit = DivergenceFit::kRobustAffine;
+  EXPECT_NO_THROW(params.Validate());
   params.divergence.fit = DivergenceFit::kPairs;
   params.divergence.statistic = FlowStatistic::kMedian;
   EXPECT_THROW(params.Validate(), std::invalid_argument);

@@ -46,14 +46,14 @@ TEST(VisionConfig, TheShippedFileSetsEverySettingToItsDefault) {
   EXPECT_TRUE(ToParams(file.message) == VisionParams());
 }
 
-TEST(VisionConfig, TheTerrainFileDiffersFromTheDefaultsByTheSlopeCorrectionOverPairsOnly) {
+TEST(VisionConfig, TheTerrainFileDiffersFromTheDefaultsByTheSlopeCorrectionAndItsFitOnly) {
   const auto file = runtime::LoadConfigFile<VisionConfig>(flowindi::testing::SourceDir() +
                                                           "/deploy/config/vision_terrain.pbtxt");
   ExpectEveryFieldSet(file.message);
   VisionParams params = ToParams(file.message);
   EXPECT_DOUBLE_EQ(params.divergence.slope_compensation, 1.0);
   EXPECT_NO_THROW(params.Validate());
-  EXPECT_EQ(params.divergence.fit, DivergenceFit::kPairs);
+  EXPECT_EQ(params.divergence.fit, DivergenceFit::kRobustAffine);
   params.divergence.slope_compensation = 0.0;
   params.divergence.fit = VisionParams().divergence.fit;
   EXPECT_TRUE(params == VisionParams());
@@ -68,6 +68,7 @@ TEST(VisionConfig, EnumsAndValuesMap) {
   config.mutable_derotation()->set_require_imu(false);
   config.mutable_detection()->set_target_corners(100);
   config.mutable_tracking()->set_window_px(15);
+  config.mutable_divergence()->set_fit(flowindi::config::VisionDivergence::ROBUST_AFFINE);
   const VisionParams p = ToParams(config);
   EXPECT_EQ(p.flow.lateral_statistic, FlowStatistic::kMean);
   EXPECT_EQ(p.divergence.statistic, FlowStatistic::kMedian);
@@ -76,6 +77,9 @@ TEST(VisionConfig, EnumsAndValuesMap) {
   EXPECT_FALSE(p.derotation.require_rotation);
   EXPECT_EQ(p.detection.target_corners, 100u);
   EXPECT_EQ(p.tracking.window_px, 15u);
+  EXPECT_EQ(p.divergence.fit, DivergenceFit::kRobustAffine);
+  config.mutable_divergence()->set_fit(flowindi::config::VisionDivergence::PAIRS);
+  EXPECT_EQ(ToParams(config).divergence.fit, DivergenceFit::kPairs);
 }
 
 TEST(VisionConfig, ABadValueStopsTheNodeNamingItsPosition) {

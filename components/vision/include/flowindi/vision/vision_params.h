@@ -18,6 +18,7 @@ enum class PairWeighting : std::uint8_t {
 enum class DivergenceFit : std::uint8_t {
   kPairs = 0,              // the paper's mean (or median) over pairs of corners
   kRobustSimilarity = 1,   // least-squares scale of the corners' displacements, Huber-weighted
+  kRobustAffine = 2,       // the same with an affine map: room for the slope correction
 };
 enum class RotationSource : std::uint8_t { kGyro = 0, kAttitude = 1 };
 // The orientation the flow is expressed in after derotation.
@@ -92,13 +93,13 @@ struct VisionParams {
     PairWeighting weighting = PairWeighting::kLengthSquared;
     // kRobustSimilarity (the default): one corner tracked wrong no longer moves the whole
     // frame's divergence, and it costs O(corners), not O(corners^2). kPairs for the paper's
-    // estimator, and for slope_compensation.
+    // estimator; kRobustAffine (or kPairs) for slope_compensation.
     DivergenceFit fit = DivergenceFit::kRobustSimilarity;
     double robust_threshold = 2.0;  // [-] Huber's threshold, times the median residual
     std::uint32_t min_pairs = 10;                    // [-] fewer: invalid (divergence)
     std::uint64_t sample_seed = 1;                   // [-] seed of the pair sample
     // [-] in [0, 1]: 0 the paper's size divergence; 1 corrected for a sloped surface under
-    // lateral motion (size_divergence.h). Needs the mean statistic.
+    // lateral motion (size_divergence.h). Needs fit kRobustAffine, or kPairs with the mean.
     double slope_compensation = 0.0;
     // [rad/s] lateral flow from which the correction is whole; proportionally less below,
     // where the direction of motion is uncertain and the slope term small.
