@@ -3,6 +3,7 @@
 // prediction of G-dagger with the divergence; u_k from what the vehicle reports it flies with
 // instead of a model; and the divergence's second opinion on the low-height shutdown.
 #include <cmath>
+#include <cstdint>
 
 #include <gtest/gtest.h>
 
@@ -203,7 +204,7 @@ TEST(AppliedInput, AMissingReportFallsBackToTheModelAndIsCounted) {
   applied.thrust_N = 11.0;
   applied.thrust_known = true;
   for (int k = 0; k < 10; ++k) {
-    input.stamp_ns = input.source_stamp_ns = 1'000'000'000 + k * 10'000'000;
+    input.stamp_ns = input.source_stamp_ns = 1'000'000'000 + std::int64_t{k} * 10'000'000;
     controller.Step(input, static_cast<double>(input.stamp_ns) * 1e-9,
                     k % 2 == 0 ? &applied : nullptr);
   }
@@ -231,7 +232,7 @@ double ShutdownTime(bool fusion, double true_height_m) {
   double rate = 0.0;
   for (int k = 0; k < 1000; ++k) {
     FlowInput input;
-    input.stamp_ns = input.source_stamp_ns = 1'000'000'000 + k * 10'000'000;
+    input.stamp_ns = input.source_stamp_ns = 1'000'000'000 + std::int64_t{k} * 10'000'000;
     input.flow_radps.z() = -0.2;
     input.flow_rate_radps2.z() = rate;
     const StepOutput& out = controller.Step(input, static_cast<double>(input.stamp_ns) * 1e-9);
@@ -305,7 +306,7 @@ TEST(FinalApproach, BelowItsHeightTheVehicleGoesDownLevelOnACommittedThrust) {
   const double hover = params.vehicle.HoverThrustN();
   FlowInput input;
   const auto step = [&](int k, bool valid) {
-    input.stamp_ns = input.source_stamp_ns = 1'000'000'000 + k * 10'000'000;
+    input.stamp_ns = input.source_stamp_ns = 1'000'000'000 + std::int64_t{k} * 10'000'000;
     input.flow_radps.z() = -0.2;
     input.flow_rate_radps2.z() = 0.01 * (k % 3);  // identification updates the estimate
     input.valid = valid;
@@ -344,7 +345,7 @@ TEST(FinalApproach, WithoutALandingReportTheFailsafeTakesOverAtItsTimeout) {
   FlowInput input;
   int k = 0;
   for (; k < 1000 && controller.mode() == Mode::kLand; ++k) {
-    input.stamp_ns = input.source_stamp_ns = 1'000'000'000 + k * 10'000'000;
+    input.stamp_ns = input.source_stamp_ns = 1'000'000'000 + std::int64_t{k} * 10'000'000;
     input.flow_radps.z() = -0.2;
     input.flow_rate_radps2.z() = 0.01 * (k % 3);
     controller.Step(input, static_cast<double>(input.stamp_ns) * 1e-9);
