@@ -213,8 +213,14 @@ int Run(const rt::NodeConfig<flowindi::config::VisionConfig>& cfg,
 
   const auto imu_reaches = [&](std::int64_t stamp) {
     std::lock_guard<std::mutex> lock(imu_mutex);
-    // Without an IMU publishing, frames must not be delayed.
-    if (!params.derotation.enabled || imu.empty()) return true;
+    if (!params.derotation.enabled) return true;
+    // On the wall clock, without an IMU publishing, frames must not be delayed. On simulation
+    // time no sample yet is no reason to go on: the simulator samples its IMU on every frame's
+    // stamp, frame 0's included, and the next frame's rotation starts from that sample. Frame 0
+    // answered before it came (an IMU reader matched late misses it, a starved one takes it
+    // late) measures the frames after it with an empty history, without their rotation, and
+    // the flight parts from another run of it. Unanswered, frame 0 comes again with its sample.
+    if (imu.empty()) return !on_sim_time;
     const std::int64_t reach =
         on_sim_time ? stamp - imu.mean_period_ns() / 2 : stamp - imu.mean_period_ns();
     return imu.newest_stamp_ns() >= reach;
@@ -303,6 +309,9 @@ int Run(const rt::NodeConfig<flowindi::config::VisionConfig>& cfg,
         const vision::CameraIntrinsics intrinsics{image.fx_px(), image.fy_px(), image.cx_px(),
                                                   image.cy_px()};
         std::lock_guard<std::mutex> lock(frame_mutex);
+        // The frame that is waiting, again (the simulator repeats frame 0 until it is answered,
+        // its IMU sample before it, on another writer): it still waits for that sample.
+        if (pending.waiting && pending.stamp_ns == image.stamp_ns()) return;
         // A frame still waiting when the next one comes gets no more IMU in time.
         if (pending.waiting) measure_pending();
         const vision::GrayImageView view = ViewOf(image);
