@@ -9,4 +9,11 @@ if(TARGET flowindi_sim_render)
     DEPS flowindi_test_support flowindi_runtime TIMEOUT 600)
   add_dependencies(integration_vision_estimator_test
     flowindi_test_camera flowindi_vision flowindi_estimator flowindi_share)
+  # A frame 0 whose IMU sample was lost changes no frame of a lockstep run (the start race).
+  flowindi_add_test(integration_vision_lockstep_start_test LABEL integration
+    EXTRA_LABELS vision
+    SOURCES lockstep_start_test.cpp
+    DEPS flowindi_test_support flowindi_runtime TIMEOUT 300)
+  add_dependencies(integration_vision_lockstep_start_test
+    flowindi_test_camera flowindi_vision flowindi_estimator flowindi_share)
 endif()
