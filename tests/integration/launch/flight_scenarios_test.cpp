@@ -131,6 +131,12 @@ TEST(FlightScenarios, TheSameMissionFliesTheSameFramesOnEveryRunAndFromACopyOfIt
     EXPECT_NE(output.find("scheduled_setpoints=2 late_setpoints=0"), std::string::npos) << output;
     // AND every frame was derotated with its own IMU sample, not measured at the IMU deadline
     EXPECT_NE(output.find("imu_late=0"), std::string::npos) << output;
+    // AND none without its rotation, by the vision's last count (its stopped line): a frame 0
+    // answered before its IMU sample came left the next frames without theirs, and the two
+    // flights parted at the landing
+    const std::size_t missing = output.rfind("imu_missing=");
+    ASSERT_NE(missing, std::string::npos) << output;
+    EXPECT_EQ(std::stol(output.substr(missing + 12)), 0) << output.substr(missing, 200);
     truth.push_back(TruthRows(out + "/truth.csv"));
   }
   // AND the two flights are the same to the last bit, frame by frame, up to the end of the
