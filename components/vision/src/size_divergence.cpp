@@ -40,15 +40,8 @@ SizeDivergence::Result SizeDivergence::RobustSimilarity(const Eigen::Vector2d* p
   double scale = 1.0;
   constexpr int kIterations = 4;
   for (int iteration = 0; iteration < kIterations; ++iteration) {
-    double w_sum = 0.0;
-    Eigen::Vector2d p_mean = Eigen::Vector2d::Zero(), q_mean = Eigen::Vector2d::Zero();
-    for (std::size_t i = 0; i < n; ++i) {
-      w_sum += corner_weights_[i];
-      p_mean += corner_weights_[i] * previous[i];
-      q_mean += corner_weights_[i] * current[i];
-    }
-    p_mean /= w_sum;
-    q_mean /= w_sum;
+    Eigen::Vector2d p_mean, q_mean;
+    WeightedMeans(previous, current, n, &p_mean, &q_mean);
     // The similarity current = [a -b; b a] previous + t: a rotation left over from the
     // derotation changes no distance, and does not change the scale either.
     double spp = 0.0, dot = 0.0, cross = 0.0;
@@ -73,6 +66,21 @@ SizeDivergence::Result SizeDivergence::RobustSimilarity(const Eigen::Vector2d* p
   result.pairs = static_cast<std::uint32_t>(n * (n - 1) / 2);
   result.ok = result.pairs >= params_.min_pairs;
   return result;
+}
+
+void SizeDivergence::WeightedMeans(const Eigen::Vector2d* previous, const Eigen::Vector2d* current,
+                                   std::size_t n, Eigen::Vector2d* p_mean,
+                                   Eigen::Vector2d* q_mean) const noexcept {
+  double w_sum = 0.0;
+  *p_mean = Eigen::Vector2d::Zero();
+  *q_mean = Eigen::Vector2d::Zero();
+  for (std::size_t i = 0; i < n; ++i) {
+    w_sum += corner_weights_[i];
+    *p_mean += corner_weights_[i] * previous[i];
+    *q_mean += corner_weights_[i] * current[i];
+  }
+  *p_mean /= w_sum;
+  *q_mean /= w_sum;
 }
 
 void SizeDivergence::Reweight(std::size_t n) noexcept {
@@ -102,16 +110,7 @@ SizeDivergence::Result SizeDivergence::RobustAffine(const Eigen::Vector2d* previ
   Eigen::Vector2d p_mean, q_mean;
   constexpr int kIterations = 4;
   for (int iteration = 0; iteration < kIterations; ++iteration) {
-    double w_sum = 0.0;
-    p_mean.setZero();
-    q_mean.setZero();
-    for (std::size_t i = 0; i < n; ++i) {
-      w_sum += corner_weights_[i];
-      p_mean += corner_weights_[i] * previous[i];
-      q_mean += corner_weights_[i] * current[i];
-    }
-    p_mean /= w_sum;
-    q_mean /= w_sum;
+    WeightedMeans(previous, current, n, &p_mean, &q_mean);
     // current - q_mean = M (previous - p_mean): M = S_qp S_pp^-1.
     Eigen::Matrix2d s_pp = Eigen::Matrix2d::Zero(), s_qp = Eigen::Matrix2d::Zero();
     for (std::size_t i = 0; i < n; ++i) {

@@ -85,6 +85,9 @@ class SizeDivergence {
   // fit kRobustAffine (above).
   Result RobustAffine(const Eigen::Vector2d* previous, const Eigen::Vector2d* current,
                       std::size_t n, double dt_s) noexcept;
+  // The corners' means in both frames, weighted by corner_weights_.
+  void WeightedMeans(const Eigen::Vector2d* previous, const Eigen::Vector2d* current,
+                     std::size_t n, Eigen::Vector2d* p_mean, Eigen::Vector2d* q_mean) const noexcept;
   // Huber weights of the corners from residuals_: 1 within robust_threshold times the median
   // residual, proportionally less beyond.
   void Reweight(std::size_t n) noexcept;
