@@ -124,6 +124,7 @@ ControllerParams ParamsFromConfig(const pb::ControllerConfig& config) {
   params.safety.height_fusion.prior_error_factor = fusion.prior_error_factor();
   params.safety.height_fusion.gate_sigmas = fusion.gate_sigmas();
   params.safety.final_approach_height_m = safety.final_approach_height_m();
+  params.safety.final_approach_flow_loss_height_m = safety.final_approach_flow_loss_height_m();
   params.safety.final_approach_thrust_deficit = safety.final_approach_thrust_deficit();
   params.safety.final_approach_timeout_s = safety.final_approach_timeout_s();
 

@@ -205,6 +205,7 @@ void Controller::Engage() noexcept {
   command_ = trim;
   command_saturation_ = 0;
   final_approach_ = false;
+  last_shutdown_height_m_ = -1.0;
   thrust_reference_N_ = trim.z();
   updates_since_engage_ = 0;
   low_height_count_ = 0;
@@ -530,9 +531,24 @@ void Controller::UpdateFinalApproach(double height_m, std::int64_t stamp_ns) noe
       !(height_m >= 0.0) || height_m >= safety.final_approach_height_m) {
     return;
   }
+  StartFinalApproach(stamp_ns);
+}
+
+bool Controller::FinalApproachOnFlowLoss(std::int64_t stamp_ns) noexcept {
+  const double below = params_.safety.final_approach_flow_loss_height_m;
+  if (mode_ != Mode::kLand || !(below > 0.0) || !(last_shutdown_height_m_ >= 0.0) ||
+      last_shutdown_height_m_ >= below) {
+    return false;
+  }
+  StartFinalApproach(stamp_ns);
+  return true;
+}
+
+void Controller::StartFinalApproach(std::int64_t stamp_ns) noexcept {
   final_approach_ = true;
   final_approach_since_ns_ = stamp_ns;
-  final_approach_thrust_N_ = thrust_reference_N_ * (1.0 - safety.final_approach_thrust_deficit);
+  final_approach_thrust_N_ =
+      thrust_reference_N_ * (1.0 - params_.safety.final_approach_thrust_deficit);
 }
 
 void Controller::FinalApproachStep(const FlowInput& input, bool accepted, double dt_s) noexcept {
@@ -640,6 +656,7 @@ const StepOutput& Controller::Step(const FlowInput& input, double now_s,
       fault_active_ = false;
       FlyStep(input, dt_s, pairable, applied, &faults);
       output_.height_estimate_m = ShutdownHeight(input.flow_radps.z(), dt_s);
+      last_shutdown_height_m_ = output_.height_estimate_m;
       UpdateFinalApproach(output_.height_estimate_m, input.stamp_ns);
       const SafetyParams& safety = params_.safety;
       const double height = output_.height_estimate_m;
@@ -653,6 +670,8 @@ const StepOutput& Controller::Step(const FlowInput& input, double now_s,
         EnterMode(Mode::kTouchdown);
         PassiveCommand();
       }
+    } else if (FinalApproachOnFlowLoss(last_stamp_ns_)) {
+      FinalApproachStep(input, accepted, dt_s);
     } else {
       // Hold the last safe command; the next good sample does not pair across the gap.
       faults |= fault::kCommandHeld;

@@ -149,6 +149,8 @@ void ControllerParams::Validate() const {
                     100.0);
   RequireOpenClosed("safety.height_fusion.gate_sigmas", fusion.gate_sigmas, 0.0, 100.0);
   RequireClosed("safety.final_approach_height_m", safety.final_approach_height_m, 0.0, 10.0);
+  RequireClosed("safety.final_approach_flow_loss_height_m",
+                safety.final_approach_flow_loss_height_m, 0.0, 10.0);
   RequireOpenClosed("safety.final_approach_thrust_deficit", safety.final_approach_thrust_deficit,
                     0.0, 0.5);
   RequireOpenClosed("safety.final_approach_timeout_s", safety.final_approach_timeout_s, 0.0,

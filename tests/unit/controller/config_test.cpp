@@ -65,6 +65,12 @@ TEST(ControllerConfig, AnEmptyFileGivesTheCoreDefaults) {
   EXPECT_EQ(from_file.safety.low_height_shutdown_m, core.safety.low_height_shutdown_m);
   EXPECT_EQ(from_file.safety.low_height_confirm_samples, core.safety.low_height_confirm_samples);
   EXPECT_EQ(from_file.safety.touchdown_disarm_delay_s, core.safety.touchdown_disarm_delay_s);
+  EXPECT_EQ(from_file.safety.final_approach_height_m, core.safety.final_approach_height_m);
+  EXPECT_EQ(from_file.safety.final_approach_flow_loss_height_m,
+            core.safety.final_approach_flow_loss_height_m);
+  EXPECT_EQ(from_file.safety.final_approach_thrust_deficit,
+            core.safety.final_approach_thrust_deficit);
+  EXPECT_EQ(from_file.safety.final_approach_timeout_s, core.safety.final_approach_timeout_s);
   EXPECT_EQ(from_file.sync.cutoff_hz, core.sync.cutoff_hz);
   EXPECT_EQ(from_file.law, core.law);
   EXPECT_EQ(from_file.flow_pid.kp, core.flow_pid.kp);
@@ -233,6 +239,8 @@ TEST(ControllerConfig, EveryRangeIsChecked) {
       {"safety { frozen_sample_limit: 1 }", "safety.frozen_sample_limit must be"},
       {"safety { height_source: HEIGHT_SOURCE_UNSPECIFIED }", "safety.height_source must be"},
       {"safety { low_height_confirm_samples: 0 }", "safety.low_height_confirm_samples must be"},
+      {"safety { final_approach_flow_loss_height_m: -0.1 }",
+       "safety.final_approach_flow_loss_height_m must be"},
       {"sync { cutoff_hz { z: -3 } }", "sync.cutoff_hz.z must be"},
       {"law: LAW_UNSPECIFIED", "law must be"},
       {"law: FLOW_PID", "safety.height_source IDENTIFIED is not available with law FLOW_PID"},

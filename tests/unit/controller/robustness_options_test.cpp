@@ -355,4 +355,62 @@ TEST(FinalApproach, WithoutALandingReportTheFailsafeTakesOverAtItsTimeout) {
   EXPECT_NEAR(k * 0.01, 2.0 + 0.04, 0.03);
 }
 
+// A vertical controller landing at -0.2 1/s from an initial estimate of `height_m`, with the
+// final approach on flow loss below 0.2 m (and none by height); after 20 good samples one
+// sample the controller cannot use. Returns the command of each later sample, and whether
+// the final approach was reported.
+struct FlowLossRun {
+  Mode mode_after = Mode::kIdle;
+  bool final_approach = false;
+  Eigen::Vector3d held = Eigen::Vector3d::Zero();       // the command on the bad sample
+  Eigen::Vector3d before = Eigen::Vector3d::Zero();     // the command just before it
+};
+FlowLossRun LoseFlowAt(double height_m, double flow_loss_height_m) {
+  ControllerParams params;
+  params.dims = 1;
+  params.initial_estimate.height_m = height_m;
+  params.rls.excitation_radps2.setZero();
+  params.safety.final_approach_flow_loss_height_m = flow_loss_height_m;
+  Controller controller(params);
+  controller.HandleSetpoint({{0, 0, 0}, ModeRequest::kArm});
+  controller.HandleSetpoint({{0, 0, -0.2}, ModeRequest::kLand});
+  FlowInput input;
+  const auto step = [&](int k, bool valid) {
+    input.stamp_ns = input.source_stamp_ns = 1'000'000'000 + std::int64_t{k} * 10'000'000;
+    input.flow_radps.z() = -0.2;
+    input.flow_rate_radps2.z() = 0.01 * (k % 3);
+    input.valid = valid;
+    return controller.Step(input, static_cast<double>(input.stamp_ns) * 1e-9);
+  };
+  FlowLossRun run;
+  for (int k = 0; k < 20; ++k) run.before = step(k, true).command.u;
+  const StepOutput& out = step(20, false);
+  run.held = out.command.u;
+  run.final_approach = out.final_approach;
+  // The flow comes back: a final approach stays committed, a held command resumes INDI.
+  for (int k = 21; k < 30; ++k) step(k, true);
+  run.mode_after = controller.mode();
+  return run;
+}
+
+TEST(FinalApproach, AFlowLostBelowItsHeightStartsTheApproachInsteadOfHoldingTheCommand) {
+  const double hover = ControllerParams{}.vehicle.HoverThrustN();
+  // GIVEN a landing 10 cm up (its identified height), the flow-loss height 20 cm
+  // WHEN one sample comes invalid
+  const FlowLossRun low = LoseFlowAt(0.1, 0.2);
+  // THEN the final approach starts on it: level, 1.5 % under the thrust flown, still landing
+  EXPECT_TRUE(low.final_approach);
+  EXPECT_EQ(low.mode_after, Mode::kLand);
+  EXPECT_NEAR(low.held.z(), hover * (1.0 - 0.015), 2e-3 * hover);
+  EXPECT_EQ(low.held.head<2>(), Eigen::Vector2d::Zero());
+  // GIVEN the same 50 cm up, WHEN the flow fails, THEN the command is held as without the option
+  const FlowLossRun high = LoseFlowAt(0.5, 0.2);
+  EXPECT_FALSE(high.final_approach);
+  EXPECT_EQ(high.held, high.before);
+  // AND off (0), even 10 cm up
+  const FlowLossRun off = LoseFlowAt(0.1, 0.0);
+  EXPECT_FALSE(off.final_approach);
+  EXPECT_EQ(off.held, off.before);
+}
+
 }  // namespace

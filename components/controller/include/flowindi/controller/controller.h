@@ -82,6 +82,10 @@ class Controller {
   double ShutdownHeight(double flow_z_radps, double dt_s) noexcept;
   // Enters the final approach (safety.final_approach_height_m) at this height.
   void UpdateFinalApproach(double height_m, std::int64_t stamp_ns) noexcept;
+  // A sample the controller cannot use in a landing, below
+  // safety.final_approach_flow_loss_height_m: the final approach starts; true if it did.
+  bool FinalApproachOnFlowLoss(std::int64_t stamp_ns) noexcept;
+  void StartFinalApproach(std::int64_t stamp_ns) noexcept;
   // One sample of the final approach: the committed command, the timeout.
   void FinalApproachStep(const FlowInput& input, bool accepted, double dt_s) noexcept;
   void PassiveCommand() noexcept;
@@ -128,6 +132,7 @@ class Controller {
   std::uint32_t low_height_count_ = 0;
   HeightFusion height_fusion_;
   bool final_approach_ = false;
+  double last_shutdown_height_m_ = -1.0;  // of the last accepted sample; -1: none yet
   double thrust_reference_N_ = 0.0;       // the thrust flown lately (its 1 s mean)
   double final_approach_thrust_N_ = 0.0;  // the committed thrust
   std::int64_t final_approach_since_ns_ = 0;

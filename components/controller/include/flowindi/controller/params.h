@@ -94,6 +94,11 @@ struct SafetyParams {
   // until vehicle/status reports it landed, the low-height shutdown set aside, and after
   // final_approach_timeout_s the failsafe takes over. [m] [0, 10]; 0: off.
   double final_approach_height_m = 0.0;
+  // The final approach also starts when the flow fails this low: in a landing, a sample the
+  // controller cannot use (the estimator's output invalid, stale or not finite) with the last
+  // shutdown height below this [m] starts it at once, instead of holding the command and
+  // resuming INDI on the flow that comes back. [0, 10]; 0: off.
+  double final_approach_flow_loss_height_m = 0.0;
   double final_approach_thrust_deficit = 0.015;  // [-] (0, 0.5]
   double final_approach_timeout_s = 3.0;         // [s] (0, 60]
   double touchdown_disarm_delay_s = 1.0;
