@@ -82,8 +82,11 @@ int RunController(const flowindi::config::NodeOptions& options,
   const bool wants_applied_input = params.applied_input.attitude == fc::InputSource::kMeasured ||
                                    params.applied_input.thrust == fc::InputSource::kMeasured;
   fc::AppliedInputHistory applied_inputs;
+  // A status or setpoint with a bad value (not finite, out of range, an unknown request) is a
+  // fault on health, besides the controller's own counters; a setpoint refused for the mode it
+  // finds (the operator's request, not a broken value) is not.
   const auto apply_status = [&](const fc::StatusInput& status) {
-    controller.HandleStatus(status);
+    if (!controller.HandleStatus(status)) node.CountFault();
     events.mode = controller.mode();
   };
   // Under the mutex.
@@ -92,6 +95,11 @@ int RunController(const flowindi::config::NodeOptions& options,
   const auto apply_setpoint = [&](const fc::SetpointInput& setpoint) {
     const fc::SetpointResult result = controller.HandleSetpoint(setpoint);
     if (result != fc::SetpointResult::kAccepted) events.last_rejection = result;
+    if (result == fc::SetpointResult::kRejectedNonfinite ||
+        result == fc::SetpointResult::kRejectedOutOfRange ||
+        result == fc::SetpointResult::kRejectedUnknown) {
+      node.CountFault();
+    }
     events.mode = controller.mode();
   };
   // A reader history of one could lose all but the last of the setpoints a console scheduling
@@ -156,7 +164,7 @@ int RunController(const flowindi::config::NodeOptions& options,
   auto status_sub = node.Subscribe<msg::VehicleStatusPubSubType>(
       rt::topic::kVehicleStatus, [&](const msg::VehicleStatus& status, const rt::SampleMeta&) {
         std::lock_guard<std::mutex> lock(mutex);
-        applied_inputs.AddThrust(status.stamp_ns(), status.thrust_N());
+        if (!applied_inputs.AddThrust(status.stamp_ns(), status.thrust_N())) node.CountFault();
         step_waiting_if_covered();
         if (!on_sim_time) {
           apply_status(fc::StatusFromMessage(status));
@@ -177,7 +185,10 @@ int RunController(const flowindi::config::NodeOptions& options,
         rt::topic::kImu,
         [&](const msg::Imu& imu, const rt::SampleMeta&) {
           std::lock_guard<std::mutex> lock(mutex);
-          applied_inputs.AddAttitude(imu.stamp_ns(), imu.attitude_rad()[1], imu.attitude_rad()[0]);
+          if (!applied_inputs.AddAttitude(imu.stamp_ns(), imu.attitude_rad()[1],
+                                          imu.attitude_rad()[0])) {
+            node.CountFault();
+          }
           step_waiting_if_covered();
         },
         imu_qos);
@@ -282,6 +293,8 @@ int RunController(const flowindi::config::NodeOptions& options,
   node.log().Info("stopped", {{"steps", counters.steps},
                               {"held_commands", counters.held_commands},
                               {"nonfinite_inputs", counters.nonfinite_inputs},
+                              {"implausible_inputs", counters.implausible_inputs},
+                              {"rejected_statuses", counters.rejected_statuses},
                               {"stale_inputs", counters.stale_inputs},
                               {"invalid_inputs", counters.invalid_inputs},
                               {"rejected_setpoints", counters.rejected_setpoints},

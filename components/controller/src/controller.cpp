@@ -299,18 +299,27 @@ SetpointResult Controller::HandleSetpoint(const SetpointInput& setpoint) noexcep
   return result;
 }
 
-void Controller::HandleStatus(const StatusInput& status) noexcept {
+bool Controller::HandleStatus(const StatusInput& status) noexcept {
   status_ = status;
-  if (!std::isfinite(status_.hover_thrust_N) || status_.hover_thrust_N < 0.0) {
+  bool usable = true;
+  // Written so that NaN fails the test: 0 (not known) and anything up to the thrust limit pass.
+  if (!(status_.hover_thrust_N >= 0.0 && status_.hover_thrust_N <= params_.limits.max_thrust_N)) {
     status_.hover_thrust_N = 0.0;
+    usable = false;
   }
-  if (!std::isfinite(status_.sonar_height_m)) status_.sonar_height_m = -1.0;
-  if (!IsEngaged(mode_)) return;
+  // Negative: no sonar, as VehicleStatus.idl has it.
+  if (!(status_.sonar_height_m <= kMaxSonarHeightM)) {
+    status_.sonar_height_m = -1.0;
+    usable = false;
+  }
+  if (!usable) ++counters_.rejected_statuses;
+  if (!IsEngaged(mode_)) return usable;
   if (status_.failsafe) {
     EnterMode(Mode::kFailsafe);
   } else if (status_.landed) {
     EnterMode(Mode::kTouchdown);
   }
+  return usable;
 }
 
 Controller::InputCheck Controller::CheckInput(const FlowInput& input, double now_s) noexcept {
@@ -320,6 +329,9 @@ Controller::InputCheck Controller::CheckInput(const FlowInput& input, double now
                               input.flow_rate_radps2.x() + input.flow_rate_radps2.y() +
                               input.flow_rate_radps2.z() + input.age_s);
   const bool finite = probe == 0.0;
+  const bool plausible =
+      input.flow_radps.cwiseAbs().maxCoeff() <= estimator::kMaxPlausibleFlowRadps &&
+      input.flow_rate_radps2.cwiseAbs().maxCoeff() <= estimator::kMaxPlausibleFlowRateRadps2;
   const SafetyParams& safety = params_.safety;
   bool stale = have_seen_ &&
                (input.stamp_ns <= last_stamp_ns_ || input.source_stamp_ns <= last_source_stamp_ns_);
@@ -335,6 +347,8 @@ Controller::InputCheck Controller::CheckInput(const FlowInput& input, double now
   }
   if (!finite) {
     check = InputCheck::kNonfinite;
+  } else if (!plausible) {
+    check = InputCheck::kOutOfRange;
   } else if (!input.valid) {
     check = InputCheck::kInvalid;
   } else if (stale) {
@@ -623,6 +637,10 @@ const StepOutput& Controller::Step(const FlowInput& input, double now_s,
       case InputCheck::kInvalid:
         faults |= fault::kInvalidFlow;
         ++counters_.invalid_inputs;
+        break;
+      case InputCheck::kOutOfRange:
+        faults |= fault::kInvalidFlow;
+        ++counters_.implausible_inputs;
         break;
       case InputCheck::kStale:
       default:

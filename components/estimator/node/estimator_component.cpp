@@ -52,6 +52,7 @@ struct Stats {
   std::uint64_t invalid_out = 0;
   std::uint64_t last_reported_in = 0;
   std::uint64_t repeats = 0;  // flow/raw of the frame answered last, answered again
+  std::uint64_t out_of_order = 0;  // flow/raw stamped before the last one: refused, unanswered
   FlowStatus last_status = FlowStatus::kFirstFrame;
   bool last_valid = false;
 };
@@ -84,7 +85,17 @@ int Run(const rt::NodeConfig<flowindi::config::EstimatorConfig>& cfg,
         m.flow_radps =
             Eigen::Vector3d(raw.flow_radps()[0], raw.flow_radps()[1], raw.flow_radps()[2]);
         m.status = StatusOf(raw);
+        const std::uint32_t refused_before = estimator.estimate().refused_count;
         const FlowEstimate& e = estimator.Step(m);
+        // A broken sample (non-finite or implausible flow flagged valid, a stamp before the
+        // last: reordered, or the source's clock gone back) is a fault on health. One stamped
+        // before the last is not answered: a flow/state of an older frame would reach the
+        // controller out of order.
+        if (e.refused_count != refused_before) node.CountFault(e.refused_count - refused_before);
+        if (e.status == FlowStatus::kBadTiming && e.refused_count != refused_before) {
+          ++stats.out_of_order;
+          return;
+        }
 
         state.stamp_ns(raw.stamp_ns());
         state.source_stamp_ns(raw.source_stamp_ns());
@@ -143,7 +154,9 @@ int Run(const rt::NodeConfig<flowindi::config::EstimatorConfig>& cfg,
                               {"repeated_frames", stats.repeats},
                               {"valid_out", stats.valid_out},
                               {"invalid_out", stats.invalid_out},
-                              {"rejected", estimator.estimate().rejected_count}});
+                              {"rejected", estimator.estimate().rejected_count},
+                              {"refused", estimator.estimate().refused_count},
+                              {"out_of_order", stats.out_of_order}});
   return rt::kExitOk;
 }
 

@@ -181,6 +181,7 @@ const FlowEstimate& FlowEstimator::Step(const FlowMeasurement& m) noexcept {
 
   // 1. Timing: stamps must advance; a repeated or older stamp changes nothing.
   if (have_stamp_ && !(m.stamp_s > last_stamp_s_)) {
+    ++out.refused_count;
     out.valid = false;
     out.status = FlowStatus::kBadTiming;
     return out;
@@ -191,8 +192,11 @@ const FlowEstimate& FlowEstimator::Step(const FlowMeasurement& m) noexcept {
   out.stamp_s = m.stamp_s;
 
   if (!have_valid_) last_valid_stamp_s_ = m.stamp_s - dt_s;  // age counts from the first sample
-  const bool finite = m.flow_radps.allFinite();
-  if (m.status == FlowStatus::kValid && !finite) ++out.rejected_count;
+  // A sample flagged valid whose flow is not finite, or beyond what any camera measures, is
+  // broken: refused like an invalid one, and counted.
+  const bool finite =
+      m.flow_radps.allFinite() && m.flow_radps.cwiseAbs().maxCoeff() <= kMaxPlausibleFlowRadps;
+  if (m.status == FlowStatus::kValid && !finite) ++out.refused_count;
   const bool usable = m.status == FlowStatus::kValid && finite;
   const double age_s = m.stamp_s - last_valid_stamp_s_;
 

@@ -64,30 +64,27 @@ struct Stats {
   std::uint64_t imu_missing = 0;  // derotation wanted but the IMU did not cover the interval
   std::uint64_t repeats = 0;      // the frame measured last, answered again
   std::uint64_t imu_late = 0;     // measured at the IMU deadline, before its sample came
+  // Faults on health: frames refused (a header that does not fit the buffer, implausible
+  // intrinsics; answered with an invalid flow/raw), frames stamped before one measured or
+  // waiting (not answered: a flow/raw of an older frame would reach the estimator out of
+  // order), IMU samples dropped (not finite, out of range, repeated or reordered).
+  std::uint64_t malformed_frames = 0;
+  std::uint64_t out_of_order_frames = 0;
+  std::uint64_t imu_rejected = 0;
   double processing_s_sum = 0.0;
   double processing_s_max = 0.0;
   FlowStatus last_status = FlowStatus::kFirstFrame;
 };
 
-// The image as the pipeline sees it; a null view if the header does not fit its buffer.
 // On simulation time a frame waits this long for its IMU sample at most [s]: a frame measured
 // before its sample came is derotated otherwise than on another run (counted: imu_late). Well
 // inside the simulator's lockstep timeout (10 s), for an IMU that stopped publishing.
 constexpr double kSimTimeImuWaitS = 1.0;
 
 vision::GrayImageView ViewOf(const msg::Image& image) {
-  vision::GrayImageView view;
-  const std::uint64_t bytes = static_cast<std::uint64_t>(image.step()) * image.height();
-  if (image.width() == 0 || image.height() == 0 || image.step() < image.width() ||
-      image.width() > msg::IMAGE_MAX_WIDTH || image.height() > msg::IMAGE_MAX_HEIGHT ||
-      bytes > msg::IMAGE_MAX_BYTES) {
-    return view;
-  }
-  view.data = image.data().data();
-  view.width = static_cast<int>(image.width());
-  view.height = static_cast<int>(image.height());
-  view.step = static_cast<int>(image.step());
-  return view;
+  return vision::ViewOfFrame(image.data().data(), image.data().size(), image.width(),
+                             image.height(), image.step(), msg::IMAGE_MAX_WIDTH,
+                             msg::IMAGE_MAX_HEIGHT);
 }
 
 void Fill(const vision::FlowFrameResult& r, std::int64_t stamp_ns, std::uint64_t sequence,
@@ -248,6 +245,17 @@ int Run(const rt::NodeConfig<flowindi::config::VisionConfig>& cfg,
     // The flow goes out first; the corners for the next frame (FAST on the frames that need a
     // top-up) are prepared after, off the frame-to-command path.
     const vision::FlowFrameResult& r = pipeline.Measure(view, stamp, intrinsics, motion);
+    if (r.refused) {
+      node.CountFault();
+      const bool malformed = r.status == FlowStatus::kBadImage;
+      if (malformed) {
+        Fill(r, stamp, sequence++, 0.0, &out);
+        if (!publisher->Publish(out)) node.CountFault();
+      }
+      std::lock_guard<std::mutex> lock(stats_mutex);
+      ++(malformed ? stats.malformed_frames : stats.out_of_order_frames);
+      return;
+    }
     have_previous = true;
     previous_stamp_ns = stamp;
     const double processing_s =
@@ -296,7 +304,11 @@ int Run(const rt::NodeConfig<flowindi::config::VisionConfig>& cfg,
                                          sample.attitude_rad()[2]);
         {
           std::lock_guard<std::mutex> lock(imu_mutex);
-          if (!imu.Add(s)) node.CountFault();
+          if (!imu.Add(s)) {
+            node.CountFault();
+            std::lock_guard<std::mutex> stats_lock(stats_mutex);
+            ++stats.imu_rejected;
+          }
         }
         std::lock_guard<std::mutex> lock(frame_mutex);
         if (pending.waiting && imu_reaches(pending.stamp_ns)) measure_pending();
@@ -312,6 +324,13 @@ int Run(const rt::NodeConfig<flowindi::config::VisionConfig>& cfg,
         // The frame that is waiting, again (the simulator repeats frame 0 until it is answered,
         // its IMU sample before it, on another writer): it still waits for that sample.
         if (pending.waiting && pending.stamp_ns == image.stamp_ns()) return;
+        // An older frame than the one waiting: refused, and the waiting one still waits.
+        if (pending.waiting && image.stamp_ns() < pending.stamp_ns) {
+          node.CountFault();
+          std::lock_guard<std::mutex> stats_lock(stats_mutex);
+          ++stats.out_of_order_frames;
+          return;
+        }
         // A frame still waiting when the next one comes gets no more IMU in time.
         if (pending.waiting) measure_pending();
         const vision::GrayImageView view = ViewOf(image);
@@ -414,6 +433,9 @@ int Run(const rt::NodeConfig<flowindi::config::VisionConfig>& cfg,
                               {"imu_missing", stats.imu_missing},
                               {"repeated_frames", stats.repeats},
                               {"imu_late", stats.imu_late},
+                              {"malformed_frames", stats.malformed_frames},
+                              {"out_of_order_frames", stats.out_of_order_frames},
+                              {"imu_rejected", stats.imu_rejected},
                               {"opencv_errors", pipeline.internal_errors()}});
   return rt::kExitOk;
 }

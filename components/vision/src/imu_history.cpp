@@ -41,8 +41,11 @@ Eigen::Matrix3d LevelFromBody(const Eigen::Vector3d& attitude_rad) noexcept {
 ImuHistory::ImuHistory(std::size_t capacity) : ring_(capacity < 2 ? 2 : capacity) {}
 
 bool ImuHistory::Add(const ImuSample& sample) noexcept {
-  if (!(sample.gyro_radps.allFinite() && sample.attitude_rad.allFinite()) ||
-      (size_ > 0 && sample.stamp_ns <= newest_stamp_ns())) {
+  // Written so that NaN fails every comparison and is dropped.
+  const bool usable = sample.gyro_radps.cwiseAbs().maxCoeff() <= kMaxRate_radps &&
+                      sample.attitude_rad.cwiseAbs().maxCoeff() <= kMaxAngle_rad &&
+                      sample.gyro_radps.allFinite() && sample.attitude_rad.allFinite();
+  if (!usable || (size_ > 0 && sample.stamp_ns <= newest_stamp_ns())) {
     ++dropped_;
     return false;
   }

@@ -202,19 +202,26 @@ const FlowFrameResult& VisionPipeline::Measure(const GrayImageView& image, std::
   PrepareNextFrame();  // if the caller did not, after the previous frame
   result_ = FlowFrameResult();
   result_.stamp_ns = stamp_ns;
-  ++frame_index_;
 
-  // 1. The frame itself.
+  // 0. Frames that cannot be used at all are refused, the pipeline left as it was, so that the
+  // next good frame gives what it would have given without them: a malformed frame (no pixels,
+  // a size out of bounds, a row stride shorter than a row, implausible intrinsics), and one not
+  // stamped after the previous frame (repeated, reordered, or the source's clock gone back).
   const int min_side = 2 * static_cast<int>(params_.detection.border_px) + 8;
   const bool well_formed = image.data != nullptr && image.width >= min_side &&
                            image.height >= min_side && image.width <= VisionParams::kMaxWidth &&
                            image.height <= VisionParams::kMaxHeight && image.step >= image.width &&
                            intrinsics.Plausible(image.width, image.height);
-  if (!well_formed) {
-    Restart();
-    Finish(FlowStatus::kBadImage);
-    return result_;
+  if (!well_formed || (sequence_ && stamp_ns <= previous_stamp_ns_)) {
+    result_.refused = true;
+    ++(well_formed ? out_of_order_frames_ : malformed_frames_);
+    result_.status = well_formed ? FlowStatus::kBadTiming : FlowStatus::kBadImage;
+    result_.fast_threshold = detector_.threshold();
+    return result_;  // not Finish(): the last valid flow stays the next frame's prediction
   }
+  ++frame_index_;
+
+  // 1. The frame itself.
   if (image.width != width_ || image.height != height_) {
     try {
       Reserve(image.width, image.height);

@@ -32,3 +32,6 @@ flowindi_add_test(controller_actuator_model_test LABEL controller
 flowindi_add_test(controller_robustness_options_test LABEL controller
   SOURCES robustness_options_test.cpp
   DEPS flowindi_controller_core)
+# Bad values at run time (issue 19): refused, counted, and reaching no command.
+flowindi_add_test(controller_bad_values_test LABEL controller EXTRA_LABELS faults
+  SOURCES bad_values_test.cpp DEPS flowindi_controller_core)

@@ -5,3 +5,6 @@ flowindi_add_test(estimator_flow_estimator_test LABEL estimator SOURCES flow_est
 flowindi_add_test(estimator_config_test LABEL estimator SOURCES estimator_config_test.cpp
   DEPS flowindi_estimator_config flowindi_test_support)
 add_dependencies(estimator_config_test flowindi_estimator)
+# Bad values at run time (issue 19): refused, counted, and changing nothing downstream.
+flowindi_add_test(estimator_bad_values_test LABEL estimator EXTRA_LABELS faults
+  SOURCES bad_values_test.cpp DEPS flowindi_estimator_core)

@@ -349,7 +349,8 @@ TEST(FlowEstimator, ANonFiniteSampleIsNeverUsed) {
   EXPECT_TRUE(e.flow_radps.allFinite());
   EXPECT_TRUE(e.flow_rate_radps2.allFinite());
   EXPECT_TRUE(e.bridged);
-  EXPECT_EQ(e.rejected_count, 1u);
+  EXPECT_EQ(e.refused_count, 1u);
+  EXPECT_EQ(e.rejected_count, 0u);  // the gate never saw it
 }
 
 TEST(FlowEstimator, ARepeatedStampChangesNothing) {

@@ -39,3 +39,6 @@ if(TARGET flowindi_sim_render)
     SOURCES lateral_sequences_test.cpp
     DEPS flowindi_vision_rendered_sequence TIMEOUT 1800)
 endif()
+# Bad values at run time (issue 19): refused, counted, and changing no good frame's flow.
+flowindi_add_test(vision_bad_values_test LABEL vision EXTRA_LABELS faults
+  SOURCES bad_values_test.cpp DEPS flowindi_vision_core)

@@ -199,13 +199,17 @@ TEST(VisionPipeline, BadTimingAndMalformedFramesAreInvalid) {
   const cv::Mat texture = testing::RectanglesTexture(kSide, kSide, 150, 24);
   sequence.Feed(texture, 1 * kFrameNs);
   ASSERT_TRUE(sequence.Feed(texture, 2 * kFrameNs).valid);
-  // A repeated stamp, a stamp going back, a gap beyond image.max_frame_interval_s.
+  // A repeated stamp and a stamp going back are refused, the sequence carries on; a gap beyond
+  // image.max_frame_interval_s restarts it.
   EXPECT_EQ(sequence.Feed(texture, 2 * kFrameNs).status, FlowStatus::kBadTiming);
   EXPECT_TRUE(sequence.Feed(texture, 3 * kFrameNs).valid);
   EXPECT_EQ(sequence.Feed(texture, 1 * kFrameNs).status, FlowStatus::kBadTiming);
-  EXPECT_TRUE(sequence.Feed(texture, 2 * kFrameNs).valid);
-  EXPECT_EQ(sequence.Feed(texture, 2 * kFrameNs + 300'000'000).status, FlowStatus::kBadTiming);
-  EXPECT_TRUE(sequence.Feed(texture, 3 * kFrameNs + 300'000'000).valid);
+  EXPECT_TRUE(sequence.pipeline().result().refused);
+  EXPECT_TRUE(sequence.Feed(texture, 4 * kFrameNs).valid);
+  EXPECT_EQ(sequence.pipeline().out_of_order_frames(), 2u);
+  EXPECT_EQ(sequence.Feed(texture, 4 * kFrameNs + 300'000'000).status, FlowStatus::kBadTiming);
+  EXPECT_FALSE(sequence.pipeline().result().refused);
+  EXPECT_TRUE(sequence.Feed(texture, 5 * kFrameNs + 300'000'000).valid);
 
   VisionPipeline& p = sequence.pipeline();
   GrayImageView view = View(texture);
@@ -230,6 +234,7 @@ TEST(VisionPipeline, BadTimingAndMalformedFramesAreInvalid) {
   EXPECT_EQ(p.Process(view, stamp += kFrameNs, nan_focal, still).status, FlowStatus::kBadImage);
   EXPECT_EQ(p.Process(view, stamp += kFrameNs, centre_outside, still).status,
             FlowStatus::kBadImage);
+  EXPECT_EQ(p.malformed_frames(), 5u);
   EXPECT_EQ(p.internal_errors(), 0u);
 }
 

@@ -8,6 +8,7 @@
 
 #include <algorithm>
 #include <array>
+#include <cmath>
 #include <cstddef>
 #include <cstdint>
 #include <limits>
@@ -21,16 +22,25 @@ inline constexpr std::int64_t kAppliedInputMaxAgeNs = 25'000'000;
 
 class AppliedInputHistory {
  public:
-  void AddAttitude(std::int64_t stamp_ns, double pitch_rad, double roll_rad) noexcept {
+  // An attitude that is not finite or tilted beyond kMaxTiltRad is kept as not known (the
+  // model stands in for it); returns false then.
+  static constexpr double kMaxTiltRad = 1.5707963267948966;  // [rad] pi/2: upside down beyond
+  bool AddAttitude(std::int64_t stamp_ns, double pitch_rad, double roll_rad) noexcept {
     Entry& e = attitude_[attitude_next_++ % kCapacity];
-    e = {stamp_ns, pitch_rad, roll_rad, true};
+    // Written so that NaN fails.
+    const bool usable = std::abs(pitch_rad) <= kMaxTiltRad && std::abs(roll_rad) <= kMaxTiltRad;
+    e = {stamp_ns, pitch_rad, roll_rad, usable};
     attitude_newest_ns_ = std::max(attitude_newest_ns_, stamp_ns);
+    return usable;
   }
   // A negative thrust means the vehicle does not know it (VehicleStatus.thrust_N = -1).
-  void AddThrust(std::int64_t stamp_ns, double thrust_N) noexcept {
+  // Not finite: kept as not known; returns false then.
+  bool AddThrust(std::int64_t stamp_ns, double thrust_N) noexcept {
     Entry& e = thrust_[thrust_next_++ % kCapacity];
-    e = {stamp_ns, thrust_N, 0.0, thrust_N >= 0.0};
+    const bool finite = std::isfinite(thrust_N);
+    e = {stamp_ns, thrust_N, 0.0, finite && thrust_N >= 0.0};
     thrust_newest_ns_ = std::max(thrust_newest_ns_, stamp_ns);
+    return finite;
   }
 
   // Whether a report stamped at or after stamp_ns has come, of the attitude and of the thrust

@@ -10,9 +10,10 @@
 //
 // Lockstep contract (DESIGN.md §7): Step() returns exactly one command for every flow state,
 // whatever the mode or the input's validity, stamped with that flow state's stamps. Bad input
-// (not valid, non-finite, stale or frozen) never reaches the command: the last safe command is
-// held and the fault is reported; held for longer than safety.fault_failsafe_timeout_s it
-// becomes failsafe. Step(), HandleSetpoint() and HandleStatus() allocate nothing and never
+// (not valid, non-finite, beyond kMaxPlausibleFlowRadps or kMaxPlausibleFlowRateRadps2 of
+// flowindi/estimator/flow_status.h, stale or frozen) never reaches the command: the last safe
+// command is held and the fault is reported; held for longer than safety.fault_failsafe_timeout_s
+// it becomes failsafe. Step(), HandleSetpoint() and HandleStatus() allocate nothing and never
 // throw. Not thread-safe: the node serialises the calls.
 //
 // Modes: idle (disarmed, then armed) -> hover / track / land -> touchdown -> disarmed;
@@ -25,12 +26,13 @@
 
 #include <Eigen/Core>
 
-#include "flowindi/controller/height_fusion.h"
 #include "flowindi/controller/adaptive_gain_law.h"
 #include "flowindi/controller/flow_pid_law.h"
+#include "flowindi/controller/height_fusion.h"
 #include "flowindi/controller/indi_law.h"
 #include "flowindi/controller/params.h"
 #include "flowindi/controller/types.h"
+#include "flowindi/estimator/flow_status.h"
 
 namespace flowindi::controller {
 
@@ -49,7 +51,12 @@ class Controller {
   // them. A rejected setpoint changes nothing and is reported by the next Step()'s faults.
   SetpointResult HandleSetpoint(const SetpointInput& setpoint) noexcept;
 
-  void HandleStatus(const StatusInput& status) noexcept;
+  // The autopilot's report. A hover thrust that is not finite, negative or above
+  // limits.max_thrust_N, and a sonar height that is not finite or beyond kMaxSonarHeightM, are
+  // taken as not known (the model's hover thrust, no sonar), and the status is counted in
+  // counters().rejected_statuses; returns false then. The flags are used either way.
+  bool HandleStatus(const StatusInput& status) noexcept;
+  static constexpr double kMaxSonarHeightM = 100.0;  // [m] far beyond any downward range finder
 
   Mode mode() const noexcept { return mode_; }
   bool armed() const noexcept { return armed_; }
@@ -59,7 +66,7 @@ class Controller {
   const StepOutput& last_output() const noexcept { return output_; }
 
  private:
-  enum class InputCheck : std::uint8_t { kOk, kInvalid, kNonfinite, kStale };
+  enum class InputCheck : std::uint8_t { kOk, kInvalid, kNonfinite, kOutOfRange, kStale };
 
   InputCheck CheckInput(const FlowInput& input, double now_s) noexcept;
   void Engage() noexcept;

@@ -124,6 +124,11 @@ struct CommandOutput {
 struct ControllerCounters {
   std::uint64_t steps = 0;
   std::uint64_t nonfinite_inputs = 0;
+  // Finite flow states beyond kMaxPlausibleFlowRadps or kMaxPlausibleFlowRateRadps2
+  // (flowindi/estimator/flow_status.h), refused as invalid flow (fault::kInvalidFlow).
+  std::uint64_t implausible_inputs = 0;
+  // Statuses whose hover thrust or sonar height was not usable (Controller::HandleStatus).
+  std::uint64_t rejected_statuses = 0;
   std::uint64_t stale_inputs = 0;
   std::uint64_t invalid_inputs = 0;
   std::uint64_t held_commands = 0;

@@ -4,8 +4,10 @@
 // minimize the estimation noise").
 //
 // Per sample, in this order:
-//  1. timing: a stamp that does not advance is refused (the estimate is kept, flagged invalid);
-//  2. validity: invalid or non-finite input is bridged by extrapolation for at most
+//  1. timing: a stamp that does not advance is refused (the estimate is kept, flagged invalid;
+//     counted in refused_count);
+//  2. validity: invalid, non-finite or implausible input (beyond kMaxPlausibleFlowRadps, counted
+//     in refused_count when it was flagged valid) is bridged by extrapolation for at most
 //     validity.timeout_s after the last valid one, after which the output is invalid (stale)
 //     and the filters restart from the next valid sample;
 //  3. gate: a divergence that jumps further from the prediction than gate.max_jump_radps +
@@ -101,6 +103,9 @@ struct FlowEstimate {
   bool rejected = false;                        // this sample's divergence was rejected by the gate
   bool bridged = false;              // this output was extrapolated over an invalid input
   std::uint32_t rejected_count = 0;  // [-] gate rejections since construction
+  // [-] samples refused before any filter since construction: flagged valid but not finite or
+  // beyond kMaxPlausibleFlowRadps (flow_status.h), or stamped at or before the previous one
+  std::uint32_t refused_count = 0;
   std::uint32_t restart_count = 0;   // [-] filter restarts since construction
 };
 

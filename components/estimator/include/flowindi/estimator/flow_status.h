@@ -24,6 +24,15 @@ enum class FlowStatus : std::uint8_t {
 
 inline constexpr std::uint8_t kFlowStatusCount = 10;
 
+// The largest optical flow any stage takes as a measurement [rad/s]: at 90 frames/s and a focal
+// length of about 300 px, 100 rad/s moves a corner some 330 px a frame, more than the whole
+// 240 px image, so no tracker measures it. A larger value (finite or not) is a broken sample:
+// counted and refused, never filtered or flown on.
+inline constexpr double kMaxPlausibleFlowRadps = 100.0;
+// The largest flow rate y-dot the controller takes [rad/s^2]: the full plausible range above
+// crossed in a hundredth of a second.
+inline constexpr double kMaxPlausibleFlowRateRadps2 = 1e4;
+
 inline std::string_view FlowStatusName(FlowStatus status) noexcept {
   switch (status) {
     case FlowStatus::kValid: return "valid";

@@ -7,6 +7,7 @@
 // and size divergence gives theta_z = v_z / h (< 0 approaching).
 #pragma once
 
+#include <cstddef>
 #include <cstdint>
 
 #include <Eigen/Core>
@@ -29,6 +30,13 @@ struct GrayImageView {
   int height = 0;  // [px]
   int step = 0;    // [byte] row stride, >= width
 };
+
+// The view of a frame received in a buffer of capacity_bytes: a null view (data nullptr) if its
+// header does not describe an image inside that buffer (a zero or out-of-bounds size, a row
+// stride shorter than a row, more rows than the buffer holds).
+GrayImageView ViewOfFrame(const std::uint8_t* data, std::size_t capacity_bytes, std::uint32_t width,
+                          std::uint32_t height, std::uint32_t step, std::uint32_t max_width,
+                          std::uint32_t max_height) noexcept;
 
 // What the IMU says about the camera's motion between the previous frame and this one
 // (imu_history.h computes it).

@@ -42,8 +42,14 @@ class ImuHistory {
  public:
   explicit ImuHistory(std::size_t capacity = 1024);
 
-  // Appends a sample. A sample not newer than the newest, or with non-finite values, is
-  // dropped and counted.
+  // Bounds of a usable sample, as the hal's links take them (hal/pprzlink): beyond them a
+  // sensor or the link is broken.
+  static constexpr double kMaxRate_radps = 50.0;                         // [rad/s] |p|, |q|, |r|
+  static constexpr double kMaxAngle_rad = 2.0 * 3.14159265358979323846;  // [rad] Euler angles
+
+  // Appends a sample. A sample not newer than the newest (repeated, reordered, or the source's
+  // clock gone back), or with non-finite values or values beyond the bounds above, is dropped
+  // and counted.
   bool Add(const ImuSample& sample) noexcept;
   void Clear() noexcept { size_ = 0; }
 

@@ -4,10 +4,12 @@
 // vectors, divergence by eq. size_divergence).
 //
 // Per frame:
-//  1. checks: a malformed, black or saturated frame is invalid (bad image); one without
-//     contrast is invalid (low texture); a frame interval, from the two frames' stamps, that is
-//     not positive or longer than image.max_frame_interval_s is invalid (bad timing). Each
-//     starts the tracking afresh from the next good frame;
+//  1. checks: a malformed frame (no pixels, a size out of bounds, implausible intrinsics) and
+//     one not stamped after the previous frame are refused (bad image, bad timing), counted and
+//     not used: the pipeline stays as it was. A black or saturated frame is invalid (bad image);
+//     one without contrast is invalid (low texture); a frame interval longer than
+//     image.max_frame_interval_s is invalid (bad timing). Each of these starts the tracking
+//     afresh from the next good frame;
 //  2. the frame's pyramid is built; the previous frame's corners are tracked into it,
 //     forward and backward (feature_tracker.h), starting from where the IMU rotation and the
 //     previous flow predict them;
@@ -64,6 +66,9 @@ struct FlowFrameResult {
   bool levelled = false;               // expressed in the level frame
   double image_mean = 0.0;             // [grey level]
   double image_contrast = 0.0;         // [grey level] standard deviation
+  // The frame was not used, the pipeline is as it was: malformed (status kBadImage) or not
+  // stamped after the previous frame (kBadTiming).
+  bool refused = false;
 };
 
 class VisionPipeline {
@@ -98,6 +103,9 @@ class VisionPipeline {
   const VisionParams& params() const noexcept { return params_; }
   // Failures inside OpenCV (should be none; counted, the frame reported as a bad image).
   std::uint64_t internal_errors() const noexcept { return internal_errors_; }
+  // Frames refused (FlowFrameResult::refused): malformed, and stamped at or before the previous.
+  std::uint64_t malformed_frames() const noexcept { return malformed_frames_; }
+  std::uint64_t out_of_order_frames() const noexcept { return out_of_order_frames_; }
   // The corners that the next frame will track from (image pixels of the last frame).
   const std::vector<cv::Point2f>& corners() const noexcept { return corners_; }
 
@@ -121,6 +129,8 @@ class VisionPipeline {
   std::int64_t previous_stamp_ns_ = 0;
   std::uint64_t frame_index_ = 0;
   std::uint64_t internal_errors_ = 0;
+  std::uint64_t malformed_frames_ = 0;
+  std::uint64_t out_of_order_frames_ = 0;
   bool last_valid_ = false;
   Eigen::Vector3d last_flow_radps_ = Eigen::Vector3d::Zero();
 
