@@ -11,3 +11,10 @@ flowindi_add_test(faults_pipeline_kill_test LABEL faults EXTRA_LABELS integratio
 add_dependencies(faults_pipeline_kill_test flowindi_launch flowindi_simulation flowindi_vision
   flowindi_estimator flowindi_controller flowindi_recorder flowindi_console flowindi_log_export
   flowindi_share)
+
+# Bad values sent to the vision, the estimator and the controller, each a process over DDS.
+flowindi_add_test(faults_bad_values_nodes_test LABEL faults EXTRA_LABELS integration
+  SOURCES bad_values_nodes_test.cpp
+  DEPS flowindi_test_support flowindi_runtime TIMEOUT 300)
+add_dependencies(faults_bad_values_nodes_test flowindi_vision flowindi_estimator
+  flowindi_controller)
