@@ -18,3 +18,13 @@ flowindi_add_test(faults_bad_values_nodes_test LABEL faults EXTRA_LABELS integra
   DEPS flowindi_test_support flowindi_runtime TIMEOUT 300)
 add_dependencies(faults_bad_values_nodes_test flowindi_vision flowindi_estimator
   flowindi_controller)
+
+# The simulator's link to the vehicle cut and restored in a lockstep landing across network
+# namespaces (root; skipped where namespaces cannot be made).
+flowindi_add_test(faults_sim_link_test LABEL faults EXTRA_LABELS integration simulation
+  SOURCES sim_link_test.cpp
+  DEPS flowindi_test_support TIMEOUT 900)
+set_tests_properties(faults_sim_link_test PROPERTIES SKIP_REGULAR_EXPRESSION "\\[  SKIPPED \\]")
+add_dependencies(faults_sim_link_test flowindi_launch flowindi_simulation flowindi_vision
+  flowindi_estimator flowindi_controller flowindi_recorder flowindi_console flowindi_log_export
+  flowindi_share)

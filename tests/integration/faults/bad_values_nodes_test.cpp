@@ -122,12 +122,12 @@ class Peer {
       : options_(options),
         node_("faults_peer", options),
         health_(node_.Subscribe<msg::HealthPubSubType>(
-            rt::topic::kHealth, [this](const msg::Health& h, const rt::SampleMeta&) {
-              health_inbox_.Add(h);
-            })) {}
+            rt::topic::kHealth,
+            [this](const msg::Health& h, const rt::SampleMeta&) { health_inbox_.Add(h); })) {}
   rt::Node& node() { return node_; }
   std::vector<std::string> NodeArgs() const {
-    return {"--vehicle", options_.vehicle(), "--domain", std::to_string(options_.domain_id()),
+    return {"--vehicle",   options_.vehicle(),
+            "--domain",    std::to_string(options_.domain_id()),
             "--log-level", "info"};
   }
   // Waits until `name`'s health reports `faults` faults; returns the number last reported.
@@ -184,10 +184,9 @@ TEST(BadValuesThroughTheNodes, TheEstimatorCountsRefusesAndAnswersInOrder) {
     return r;
   };
   const auto answer = [&](const msg::FlowRaw& r) {
-    return Exchange<msg::FlowState>([&] { raw_pub->Publish(r); }, states,
-                                    [&](const msg::FlowState& s) {
-                                      return s.source_stamp_ns() == r.source_stamp_ns();
-                                    });
+    return Exchange<msg::FlowState>(
+        [&] { raw_pub->Publish(r); }, states,
+        [&](const msg::FlowState& s) { return s.source_stamp_ns() == r.source_stamp_ns(); });
   };
   // WHEN 30 good samples go in, then one flagged valid with a NaN divergence, one with
   // 10^6 rad/s, one stamped before the last (reordered), then good ones again
