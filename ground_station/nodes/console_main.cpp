@@ -611,6 +611,18 @@ int main(int argc, char** argv) {
     };
     env.schedule_at_stamp = cfg.node.use_sim_time();
     env.schedule_lead_s = schedule_lead_s;
+    // The controller answers every flow state with telemetry, from the first frame on (also
+    // idle, and in lockstep while frame 0 waits for the first setpoint), so a console that
+    // starts into a flight hears its mode within moments of matching; one that hears nothing
+    // within kFlightCheckWait_s finds no flight to replay into.
+    env.flight_in_progress = [&]() -> std::string {
+      constexpr double kFlightCheckWait_s = 1.0;
+      const std::int64_t until = now() + static_cast<std::int64_t>(kFlightCheckWait_s * 1e9);
+      while (!status.TelemetryFresh(now()) && now() < until) {
+        if (rt::WaitForShutdown(std::chrono::milliseconds(10))) break;
+      }
+      return status.FlightInProgress(now());
+    };
     gs::ConsoleSession session(limits, &status, &link, env, &std::cout, &std::cerr);
     node.SetHealth(rt::HealthState::kOk, scripted ? "scripted" : "interactive");
 

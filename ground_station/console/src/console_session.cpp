@@ -70,6 +70,20 @@ LineOutcome ConsoleSession::Execute(std::string_view line, std::string_view wher
     *err_ << where << error << " (nothing sent)" << std::endl;
     return LineOutcome::kError;
   }
+  // A script whose first setpoint arms starts a mission: not into a flight in progress. (One
+  // that only lands or changes theta* is an operator's command to a flying vehicle.)
+  if (in_script_ && sent_ == 0 && request->mode_request == ModeRequest::kArm &&
+      env_.flight_in_progress) {
+    const std::string flying = env_.flight_in_progress();
+    if (!flying.empty()) {
+      *err_ << where << "the vehicle is already in flight (" << flying
+            << "): this script starts a mission (it arms first), and a console restarted in "
+               "flight does not replay one from its start (nothing sent; take over "
+               "interactively)"
+            << std::endl;
+      return LineOutcome::kError;
+    }
+  }
   if (!sink_->Send(*request)) {
     *err_ << where << "could not send the setpoint (DDS refused it)" << std::endl;
     return LineOutcome::kError;
@@ -149,6 +163,11 @@ bool ConsoleSession::RunScript(const std::vector<std::string>& lines, std::strin
     *err_ << label << ": script rejected, nothing sent" << std::endl;
     return false;
   }
+  in_script_ = true;
+  struct ScriptEnd {
+    bool* in_script;
+    ~ScriptEnd() { *in_script = false; }
+  } script_end{&in_script_};
   for (std::size_t i = 0; i < lines.size(); ++i) {
     const std::string where = std::string(label) + ":" + std::to_string(i + 1) + ": ";
     const ParseResult parsed = ParseCommand(lines[i], limits_);

@@ -193,4 +193,17 @@ std::string ConsoleStatus::StatusReport(std::int64_t now_ns) const {
   return out.str();
 }
 
+bool ConsoleStatus::TelemetryFresh(std::int64_t now_ns) const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  return Fresh(telemetry_ns_, now_ns);
+}
+
+std::string ConsoleStatus::FlightInProgress(std::int64_t now_ns) const {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (!Fresh(telemetry_ns_, now_ns)) return "";
+  const ControllerMode mode = telemetry_.mode;
+  if (!IsEngaged(mode) && mode != ControllerMode::kFailsafe) return "";
+  return std::string("controller mode ") + ModeName(mode);
+}
+
 }  // namespace flowindi::ground_station

@@ -28,3 +28,9 @@ set_tests_properties(faults_sim_link_test PROPERTIES SKIP_REGULAR_EXPRESSION "\\
 add_dependencies(faults_sim_link_test flowindi_launch flowindi_simulation flowindi_vision
   flowindi_estimator flowindi_controller flowindi_recorder flowindi_console flowindi_log_export
   flowindi_share)
+
+# A console restarted in flight does not replay its mission from the start.
+flowindi_add_test(faults_console_restart_test LABEL faults EXTRA_LABELS integration ground_station
+  SOURCES console_restart_test.cpp
+  DEPS flowindi_test_support flowindi_runtime TIMEOUT 300)
+add_dependencies(faults_console_restart_test flowindi_console)

@@ -33,6 +33,12 @@ struct SessionEnvironment {
   // take effect at t. Else it is sent at t and applies on arrival.
   bool schedule_at_stamp = false;
   double schedule_lead_s = 0.5;
+  // Scripts whose first setpoint arms (a mission from its start): called before that one is
+  // sent; waits (briefly) to hear the vehicle, and returns what shows a flight already in
+  // progress ("controller mode land"), or empty. A console restarted in flight must not replay
+  // its mission (re-arm, re-send its first, stale setpoints): then it sends nothing and fails.
+  // Unset: no check.
+  std::function<std::string()> flight_in_progress;
 };
 
 enum class LineOutcome { kOk, kError, kQuit };
@@ -63,6 +69,7 @@ class ConsoleSession {
   std::ostream* out_;
   std::ostream* err_;
   std::uint64_t sent_ = 0;
+  bool in_script_ = false;
 };
 
 }  // namespace flowindi::ground_station

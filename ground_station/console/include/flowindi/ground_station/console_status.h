@@ -67,6 +67,12 @@ class ConsoleStatus {
 
   bool Satisfied(const WaitCondition& condition, std::int64_t now_ns) const;
 
+  // Whether the controller's telemetry has been heard within the link timeout.
+  bool TelemetryFresh(std::int64_t now_ns) const;
+  // "controller mode <mode>" if fresh telemetry shows a flight in progress (hover, track, land
+  // or failsafe), else empty: a mission's script must not be replayed into it.
+  std::string FlightInProgress(std::int64_t now_ns) const;
+
   // One line: mode, theta against theta*, diag(G-dagger), link health, and each node whose
   // health is ERROR with its detail.
   std::string StatusLine(std::int64_t now_ns) const;
