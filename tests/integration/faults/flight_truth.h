@@ -27,6 +27,16 @@ constexpr double kCommandTimeout_s = 0.2;  // the simulated autopilot's failsafe
 // applied instead would jump by the difference to the controller's thrust.
 constexpr double kMaxThrustStep_N = 0.5;
 
+// static_landing_020 in `dir`, its simulator advancing without a frame's command after 100 ms
+// of wall time (timing.lockstep_timeout_action CONTINUE) instead of failing the run, so that the
+// simulated autopilot's command timeout takes over as on a vehicle; returns its path.
+inline std::string WriteFaultScenario(const TempDir& dir) {
+  return dir.WriteFile(
+      "landing.pbtxt",
+      ReadFile(SourceDir() + "/deploy/config/scenarios/static_landing_020.pbtxt") +
+          "timing { lockstep_timeout_s: 0.1 lockstep_timeout_action: CONTINUE }\n");
+}
+
 // The truth log's rows as numbers, by column name.
 struct Truth {
   std::map<std::string, std::size_t> column;

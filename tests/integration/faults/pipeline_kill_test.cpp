@@ -58,10 +58,7 @@ struct KilledFlight {
 // faster than real time).
 KilledFlight FlyAndKill(const std::string& process, const std::string& policy) {
   TempDir dir("faults_kill_" + process);
-  const std::string scenario = dir.WriteFile(
-      "landing.pbtxt",
-      ReadFile(SourceDir() + "/deploy/config/scenarios/static_landing_020.pbtxt") +
-          "timing { lockstep_timeout_s: 0.1 lockstep_timeout_action: CONTINUE }\n");
+  const std::string scenario = WriteFaultScenario(dir);
   const std::string launch = FlightLaunchWith(process, policy);
   EXPECT_FALSE(launch.empty());
   const std::string launch_path = dir.WriteFile("flight.pbtxt", launch);

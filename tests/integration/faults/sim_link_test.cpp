@@ -65,10 +65,7 @@ TEST(SimulatorLinkCut, TheFailsafeLandsAndTheRestoredLinkAppliesNoStaleCommand) 
   const auto up = RunCommand(HostsScript(), {"up", hosts.prefix}, 60.0);
   ASSERT_EQ(up.exit_status, 0) << up.out << up.err;
   TempDir dir("faults_sim_link");
-  const std::string scenario =
-      dir.WriteFile("landing.pbtxt",
-                    ReadFile(SourceDir() + "/deploy/config/scenarios/static_landing_020.pbtxt") +
-                        "timing { lockstep_timeout_s: 0.1 lockstep_timeout_action: CONTINUE }\n");
+  const std::string scenario = WriteFaultScenario(dir);
   const std::string vehicle = UniqueVehicle("flink");
   const std::string out = dir.path() + "/out";
   const std::set<std::string> shm_before = runtime::FastDdsShmFiles();
