@@ -15,3 +15,6 @@ flowindi_add_test(gs_websocket_test LABEL ground_station SOURCES websocket_test.
   DEPS flowindi_gs_bridge)
 flowindi_add_test(gs_foxglove_channels_test LABEL ground_station SOURCES foxglove_channels_test.cpp
   DEPS flowindi_gs_bridge flowindi_msgs PkgConfig::ZSTD nlohmann_json::nlohmann_json)
+# A console restarted in flight does not replay its mission (issue 19).
+flowindi_add_test(gs_console_restart_test LABEL ground_station EXTRA_LABELS faults
+  SOURCES console_restart_test.cpp DEPS flowindi_gs_console)
