@@ -127,8 +127,8 @@ TEST(SimulatorLinkCut, TheFailsafeLandsAndTheRestoredLinkAppliesNoStaleCommand) 
   ASSERT_GT(truth.rows.size(), 90u) << Tail(output);
 
   // THEN the autopilot's failsafe took over 200 ms after the last command came through, and
-  // flew the vehicle to the ground: the restored link's commands (the controller's reliable
-  // writer resends its last one, and the pipeline answers frames again) never reached the motors
+  // flew the vehicle to the ground: the commands that came over the restored link (the pipeline
+  // answers frames again) never reached the motors
   const FailsafeLanding landing = ExpectFailsafeLanding(truth, output);
   if (::testing::Test::HasFatalFailure()) return;
   // AND the link did come back: the simulator's frames were answered again (the lockstep stopped
