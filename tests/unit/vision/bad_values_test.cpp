@@ -14,29 +14,19 @@
 #include "flowindi/vision/camera.h"
 #include "flowindi/vision/imu_history.h"
 #include "flowindi/vision/vision_pipeline.h"
+#include "pipeline_inputs.h"
 #include "test_images.h"
 
 namespace flowindi::vision {
 namespace {
 
-constexpr std::int64_t kFrameNs = 11'111'111;  // 90 fps
-constexpr int kSide = 240;
+using testing::Intrinsics;
+using testing::kFrameNs;
+using testing::kSide;
+using testing::Still;
+using testing::View;
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr double kInf = std::numeric_limits<double>::infinity();
-
-CameraIntrinsics Intrinsics() {
-  return CameraIntrinsics{307.0, 307.0, 119.5, 119.5};
-}
-
-FrameMotion Still() {
-  FrameMotion motion;
-  motion.rotation_known = true;
-  return motion;
-}
-
-GrayImageView View(const cv::Mat& image) {
-  return GrayImageView{image.data, image.cols, image.rows, static_cast<int>(image.step)};
-}
 
 // A scene drifting by (1.2, -0.7) px a frame: frame k at stamp (k + 1) frame periods.
 struct Drift {

@@ -12,28 +12,17 @@
 #include <opencv2/core/utility.hpp>
 
 #include "heap_counter.h"
+#include "pipeline_inputs.h"
 #include "test_images.h"
 
 namespace flowindi::vision {
 namespace {
 
-constexpr std::int64_t kFrameNs = 11'111'111;  // 90 fps
-constexpr int kSide = 240;
-
-CameraIntrinsics Intrinsics() {
-  return CameraIntrinsics{307.0, 307.0, 119.5, 119.5};
-}
-
-// The IMU saw no rotation between the frames.
-FrameMotion Still() {
-  FrameMotion motion;
-  motion.rotation_known = true;
-  return motion;
-}
-
-GrayImageView View(const cv::Mat& image) {
-  return GrayImageView{image.data, image.cols, image.rows, static_cast<int>(image.step)};
-}
+using testing::Intrinsics;
+using testing::kFrameNs;
+using testing::kSide;
+using testing::Still;
+using testing::View;
 
 class Sequence {
  public:
