@@ -365,6 +365,7 @@ TEST(FlowEstimator, ARepeatedStampChangesNothing) {
 }
 
 TEST(FlowEstimator, StepAllocatesNothing) {
+  if (!testing::HeapCounter::kAvailable) GTEST_SKIP() << testing::HeapCounter::kWhyUnavailable;
   for (DerivativeMethod method :
        {DerivativeMethod::kFilteredDifference, DerivativeMethod::kKalman}) {
     FlowEstimatorParams params;

@@ -28,9 +28,12 @@ flowindi_add_test(simulation_simd_kernels_portable_test LABEL simulation
 flowindi_add_test(simulation_scenario_test LABEL simulation
   SOURCES scenario_test.cpp
   DEPS flowindi_sim_scenario flowindi_test_support TIMEOUT 900)
-flowindi_add_test(simulation_allocation_test LABEL simulation
-  SOURCES allocation_test.cpp
-  DEPS flowindi_sim_core)
+# It replaces malloc to count, and a sanitizer's runtime owns malloc: the normal build only.
+if(NOT FLOWINDI_SANITIZE)
+  flowindi_add_test(simulation_allocation_test LABEL simulation
+    SOURCES allocation_test.cpp
+    DEPS flowindi_sim_core)
+endif()
 flowindi_add_test(simulation_random_test LABEL simulation
   SOURCES random_test.cpp
   DEPS flowindi_sim_render)

@@ -34,7 +34,7 @@ bool StackPassesThroughOpenCv() {
   return false;
 }
 
-void CountAllocation(std::size_t size) {
+[[maybe_unused]] void CountAllocation(std::size_t size) {
   if (!counting || inside_hook) return;
   inside_hook = true;
   ++counts.allocations;
@@ -51,6 +51,8 @@ void CountAllocation(std::size_t size) {
 
 }  // namespace
 
+// Interposed only where malloc is glibc's (not in a sanitizer build: heap_counter.h).
+#if !defined(__SANITIZE_ADDRESS__) && !defined(__SANITIZE_THREAD__)
 extern "C" {
 
 void* malloc(std::size_t size) {
@@ -90,6 +92,7 @@ void free(void* pointer) {
 }
 
 }  // extern "C"
+#endif
 
 namespace flowindi::testing {
 

@@ -25,6 +25,15 @@ struct HeapCounts {
 
 class HeapCounter {
  public:
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+  // A sanitizer build (deploy/test.sh --sanitize): the sanitizer's runtime owns malloc and
+  // operator new, so nothing is interposed and nothing counted; the counting tests skip.
+  static constexpr bool kAvailable = false;
+#else
+  static constexpr bool kAvailable = true;
+#endif
+  static constexpr const char* kWhyUnavailable =
+      "heap counts need the normal build: the sanitizer's runtime owns malloc and operator new";
   static void Start(bool classify = false);
   static HeapCounts Stop();
 };

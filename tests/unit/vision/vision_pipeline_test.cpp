@@ -323,6 +323,9 @@ class OpenCvOnThisThread {
 };
 
 TEST(VisionPipeline, TheHeapCounterTellsOurAllocationsFromOpenCvs) {
+  if (!flowindi::testing::HeapCounter::kAvailable) {
+    GTEST_SKIP() << flowindi::testing::HeapCounter::kWhyUnavailable;
+  }
   // GIVEN the classifying heap counter, after OpenCV's allocator has been set up
   cv::Mat(8, 8, CV_8UC1).release();
   flowindi::testing::HeapCounter::Start(true);
@@ -343,6 +346,9 @@ TEST(VisionPipeline, TheHeapCounterTellsOurAllocationsFromOpenCvs) {
 }
 
 TEST(VisionPipeline, PerFrameAllocationsAreOnlyOpenCvsOwnScratch) {
+  if (!flowindi::testing::HeapCounter::kAvailable) {
+    GTEST_SKIP() << flowindi::testing::HeapCounter::kWhyUnavailable;
+  }
   // GIVEN a pipeline sized up front and a moving, expanding scene with re-detections, and OpenCV
   // on this thread as in the node
   const OpenCvOnThisThread single_threaded;
