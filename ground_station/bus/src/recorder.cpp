@@ -10,6 +10,7 @@
 #include "flowindi/ground_station/flight_mcap.h"
 #include "flowindi/ground_station/log_catalog.h"
 #include "flowindi/ground_station/topic_types.h"
+#include "flowindi/runtime/in_place_sample.h"
 
 #ifndef FLOWINDI_VERSION
 #define FLOWINDI_VERSION "unknown"
@@ -158,7 +159,7 @@ class RecorderReader final : public eprosima::fastdds::dds::DataReaderListener {
         const auto& guid = infos[i].sample_identity.writer_guid();
         std::memcpy(meta.writer_guid, guid.guidPrefix.value, 12);
         std::memcpy(meta.writer_guid + 12, guid.entityId.value, 4);
-        on_sample_(samples[i], meta);
+        on_sample_(lent_.Of(samples.buffer()[i]), meta);
       }
       reader->return_loan(samples, infos);
     }
@@ -168,6 +169,7 @@ class RecorderReader final : public eprosima::fastdds::dds::DataReaderListener {
   OnSample on_sample_;
   eprosima::fastdds::dds::DataReader* reader_ = nullptr;
   std::mutex take_mutex_;
+  rt::InPlaceSamples<Data> lent_;  // guarded by take_mutex_
 };
 
 }  // namespace

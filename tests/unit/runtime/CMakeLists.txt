@@ -26,3 +26,13 @@ flowindi_add_test(runtime_time_base_test LABEL runtime SOURCES time_base_test.cp
   DEPS flowindi_runtime)
 flowindi_add_test(runtime_safe_type_test LABEL runtime EXTRA_LABELS faults
   SOURCES safe_type_test.cpp DEPS flowindi_runtime)
+
+# A plain type aligned to 4 bytes, for the aligned path of the in-place sample test.
+flowindi_generate_idl(test_idl_sources ${CMAKE_CURRENT_BINARY_DIR}/idl_gen
+  ${CMAKE_CURRENT_SOURCE_DIR}/idl Words.idl)
+add_library(flowindi_test_msgs STATIC ${test_idl_sources})
+target_include_directories(flowindi_test_msgs SYSTEM PUBLIC ${CMAKE_CURRENT_BINARY_DIR}/idl_gen)
+target_link_libraries(flowindi_test_msgs PUBLIC fastrtps fastcdr)
+flowindi_generated_code(flowindi_test_msgs)
+flowindi_add_test(runtime_in_place_sample_test LABEL runtime SOURCES in_place_sample_test.cpp
+  DEPS flowindi_runtime flowindi_test_msgs flowindi_test_support)

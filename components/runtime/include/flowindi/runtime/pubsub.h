@@ -22,6 +22,7 @@
 #include <fastdds/dds/subscriber/SampleInfo.hpp>
 #include <fastdds/rtps/common/InstanceHandle.h>
 
+#include "flowindi/runtime/in_place_sample.h"
 #include "flowindi/runtime/local_bus.h"
 #include "flowindi/runtime/participant.h"
 
@@ -107,12 +108,18 @@ class Publisher final : public eprosima::fastdds::dds::DataWriterListener {
     return ok;
   }
 
-  // Fills a sample in place and writes it: zero-copy from a data-sharing loan when the type is
-  // plain and the profile allows it, otherwise through a buffer of this publisher.
+  // Fills a sample in place and writes it: zero-copy from a loan when the type is plain and the
+  // loan is aligned for it, otherwise through a buffer of this publisher, written with one copy
+  // (in_place_sample.h: Fast DDS 2.9 lends 8-byte types misaligned).
   template <class Fill>
   bool PublishLoaned(Fill&& fill) {
     void* loan = nullptr;
-    if (writer_->loan_sample(loan) == ReturnCode_t::RETCODE_OK) {
+    if (writer_->loan_sample(loan) == ReturnCode_t::RETCODE_OK && !IsAlignedFor<Data>(loan)) {
+      writer_->discard_loan(loan);
+      copied_loans_.fetch_add(1, std::memory_order_relaxed);
+      loan = nullptr;
+    }
+    if (loan != nullptr) {
       Data* sample = static_cast<Data*>(loan);
       fill(*sample);
       if (!DeliverLocally(*sample)) {
@@ -145,6 +152,8 @@ class Publisher final : public eprosima::fastdds::dds::DataWriterListener {
            ReturnCode_t::RETCODE_OK;
   }
   std::uint64_t published() const { return published_.load(); }
+  // PublishLoaned calls whose loan was misaligned for Data and that wrote a copy instead.
+  std::uint64_t copied_loans() const { return copied_loans_.load(); }
   const std::string& dds_topic() const { return dds_topic_; }
   eprosima::fastdds::dds::DataWriter* writer() const { return writer_; }
 
@@ -192,6 +201,7 @@ class Publisher final : public eprosima::fastdds::dds::DataWriterListener {
   std::atomic<std::int32_t> matched_{0};
   std::atomic<std::int32_t> remote_matched_{0};
   std::atomic<std::uint64_t> published_{0};
+  std::atomic<std::uint64_t> copied_loans_{0};
   LocalBus* local_ = nullptr;
   LocalBus::Channel* channel_ = nullptr;
   bool always_to_dds_ = false;
@@ -267,6 +277,11 @@ class Subscription final : public eprosima::fastdds::dds::DataReaderListener {
     return detail::WaitFor([&] { return matched_.load() >= count; }, timeout_s);
   }
   std::uint64_t received() const { return received_.load(); }
+  // Samples taken from DDS that were misaligned for Data and copied (in_place_sample.h).
+  std::uint64_t copied_samples() {
+    std::lock_guard<std::mutex> lock(take_mutex_);
+    return lent_.copies();
+  }
   std::int32_t deadlines_missed() const { return deadlines_missed_.load(); }
   const std::string& dds_topic() const { return dds_topic_; }
   eprosima::fastdds::dds::DataReader* reader() const { return reader_; }
@@ -287,7 +302,7 @@ class Subscription final : public eprosima::fastdds::dds::DataReaderListener {
         meta.reception_timestamp_ns = detail::ToNs(infos[i].reception_timestamp);
         meta.writer_sequence = infos[i].sample_identity.sequence_number().to64long();
         detail::CopyGuid(guid, meta.writer_guid);
-        Receive(samples[i], meta);
+        Receive(lent_.Of(samples.buffer()[i]), meta);
       }
       reader->return_loan(samples, infos);
     }
@@ -336,6 +351,7 @@ class Subscription final : public eprosima::fastdds::dds::DataReaderListener {
   LocalBus::Channel* channel_ = nullptr;
   std::shared_ptr<LocalBus::Target> target_;
   std::mutex take_mutex_;
+  InPlaceSamples<Data> lent_;  // guarded by take_mutex_
   std::mutex deadline_mutex_;  // guards on_deadline_ and on_liveliness_
   std::atomic<std::int32_t> matched_{0};
   std::atomic<std::uint64_t> received_{0};
