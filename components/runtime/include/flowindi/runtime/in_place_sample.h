@@ -10,9 +10,10 @@
 // generated classes are not ours (their accessors return references to the int64 and double
 // members, so packing them is refused), and dropping those members would change every message's
 // definition. So a lent sample is used in place only where it is aligned for its type, and copied
-// once otherwise, by the type's own CDR (de)serialization. A DataReader may lend taken samples the
-// same way; Fast DDS 2.9 takes them into the reader's own aligned samples (in_place_sample_test
-// shows both), and the check is kept for the versions and settings that do not.
+// once otherwise, by the type's own CDR (de)serialization. A data-sharing DataReader lends taken
+// samples the same way (in a process other than the writer's: UBSan stopped the vision of
+// integration_vision_estimator_test there; two participants of one process get the reader's own,
+// aligned, samples, in_place_sample_test).
 #pragma once
 
 #include <cstddef>
