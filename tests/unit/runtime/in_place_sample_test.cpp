@@ -125,10 +125,11 @@ TEST(InPlaceSamples, PublishesAndTakesImagesOverDataSharingWithTheirData) {
         10.0));
   }
   // THEN the vision sees each frame's data, always through an aligned reference
-  for (std::int64_t n = 0; n < 3; ++n) {
-    EXPECT_EQ(seen[n].stamp_ns, 1'000 + n);
-    EXPECT_EQ(seen[n].fx_px, 200.5 + static_cast<double>(n));
-    EXPECT_EQ(seen[n].pixel_100, static_cast<std::uint8_t>((700 + n) % 251));
+  for (std::size_t n = 0; n < 3; ++n) {
+    const auto k = static_cast<std::int64_t>(n);
+    EXPECT_EQ(seen[n].stamp_ns, 1'000 + k);
+    EXPECT_EQ(seen[n].fx_px, 200.5 + static_cast<double>(k));
+    EXPECT_EQ(seen[n].pixel_100, static_cast<std::uint8_t>((700 + k) % 251));
     EXPECT_TRUE(seen[n].aligned);
   }
   // AND a misaligned loan (Fast DDS 2.9 on x86-64) was replaced by one copy each, an aligned one
