@@ -317,6 +317,9 @@ class OpenCvOnThisThread {
 };
 
 TEST(VisionPipeline, TheHeapCounterTellsOurAllocationsFromOpenCvs) {
+  if (!flowindi::testing::HeapCounter::kAvailable) {
+    GTEST_SKIP() << flowindi::testing::HeapCounter::kWhyUnavailable;
+  }
   // GIVEN the classifying heap counter, after OpenCV's allocator has been set up
   cv::Mat(8, 8, CV_8UC1).release();
   flowindi::testing::HeapCounter::Start(true);
@@ -337,6 +340,9 @@ TEST(VisionPipeline, TheHeapCounterTellsOurAllocationsFromOpenCvs) {
 }
 
 TEST(VisionPipeline, PerFrameAllocationsAreOnlyOpenCvsOwnScratch) {
+  if (!flowindi::testing::HeapCounter::kAvailable) {
+    GTEST_SKIP() << flowindi::testing::HeapCounter::kWhyUnavailable;
+  }
   // GIVEN a pipeline sized up front and a moving, expanding scene with re-detections, and OpenCV
   // on this thread as in the node
   const OpenCvOnThisThread single_threaded;
