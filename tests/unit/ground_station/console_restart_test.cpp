@@ -7,19 +7,13 @@
 #include <gtest/gtest.h>
 
 #include "flowindi/ground_station/console_session.h"
+#include "recording_sink.h"
 
 namespace gs = flowindi::ground_station;
 
 namespace {
 
-class RecordingSink : public gs::SetpointSink {
- public:
-  bool Send(const gs::SetpointRequest& request) override {
-    sent.push_back(request);
-    return true;
-  }
-  std::vector<gs::SetpointRequest> sent;
-};
+using gs::testing::RecordingSink;
 
 // A session whose controller last reported `mode` at t = 1 s, run at `now_ns`.
 struct Restart {

@@ -8,6 +8,7 @@
 #include <gtest/gtest.h>
 
 #include "flowindi/ground_station/console_session.h"
+#include "recording_sink.h"
 
 namespace gs = flowindi::ground_station;
 
@@ -31,15 +32,7 @@ gs::ConsoleCommand CommandOf(std::string_view line) {
   return result.command.value_or(gs::ConsoleCommand{});
 }
 
-// Records what the session would publish.
-class RecordingSink : public gs::SetpointSink {
- public:
-  bool Send(const gs::SetpointRequest& request) override {
-    sent.push_back(request);
-    return true;
-  }
-  std::vector<gs::SetpointRequest> sent;
-};
+using gs::testing::RecordingSink;
 
 // A session on a manual clock: sleep() advances it, so waits are deterministic.
 struct SessionFixture {
